@@ -1,0 +1,32 @@
+//! Physics of a district heating network (SPEC §1): a heat producer feeding a
+//! line of buildings through supply and return mains.
+//!
+//! * [`Network`] — the network as data, loaded from JSON and validated.
+//! * [`hydraulics`] — upstream-first flow allocation and ṁ_U^max (§1.2),
+//!   the reactive producer's flow (§1.4).
+//! * [`thermal`] — the mixed-volume heat balance every segment obeys (§1.3)
+//!   and the layout of the state vector.
+//! * [`Plant`] — the network's ODEs, both producer modes and the derived
+//!   quantities (§1.6).
+//! * [`Stepper`] — exact advance over a step with inputs held, for any step
+//!   size (the system is stiff).
+//!
+//! Everything is in SI units (K, kg/s, W, J, m, Pa, s).
+#![forbid(unsafe_code)]
+
+mod error;
+pub mod hydraulics;
+mod network;
+mod plant;
+mod step;
+pub mod thermal;
+
+pub use error::ModelError;
+pub use hydraulics::Flows;
+pub use network::{
+    celsius_to_kelvin, kelvin_to_celsius, Building, BuildingPipes, Network, Pipe, Producer,
+    ProducerMode, ReactiveProducer, Water, CELSIUS_OFFSET_K,
+};
+pub use plant::{BuildingCoefficients, Inputs, Plant, Quantities, Saturation};
+pub use step::{StepReport, Stepper};
+pub use thermal::{Segment, StateLayout};

@@ -1,0 +1,348 @@
+//! The network as data (SPEC §1.1, §1.5): water properties, the producer,
+//! the buildings in supply order with their pipe segments, and the bypass of
+//! the last building. Loaded from JSON with serde and validated before use.
+
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::ModelError;
+
+/// Offset between the Celsius and Kelvin scales.
+pub const CELSIUS_OFFSET_K: f64 = 273.15;
+
+/// Converts a temperature in °C (an edge unit) to K.
+pub fn celsius_to_kelvin(temp_c: f64) -> f64 {
+    temp_c + CELSIUS_OFFSET_K
+}
+
+/// Converts a temperature in K to °C (for display at the edges only).
+pub fn kelvin_to_celsius(temp_k: f64) -> f64 {
+    temp_k - CELSIUS_OFFSET_K
+}
+
+/// A district heating network: a producer feeding a line of buildings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Network {
+    /// Properties of the water, shared by every pipe.
+    pub water: Water,
+    /// The heat producer at the head of the line.
+    pub producer: Producer,
+    /// The buildings in supply order (the first is next to the producer).
+    pub buildings: Vec<Building>,
+    /// The bypass pipe B that closes the loop after the last building.
+    pub bypass: Pipe,
+}
+
+/// Global water properties (paper Table I).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Water {
+    /// Density ρ [kg/m³].
+    pub density_kg_m3: f64,
+    /// Specific heat c_p [J/(kg K)].
+    pub specific_heat_j_kg_k: f64,
+    /// Darcy friction factor f of every pipe [-].
+    pub friction_factor: f64,
+}
+
+/// How the producer sets its supply temperature and flow (SPEC §1.4).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum ProducerMode {
+    /// Delivers the requested supply temperature and flow, clamped.
+    #[default]
+    Setpoint,
+    /// Runs its own proportional controllers on return temperature and
+    /// bypass flow, with a first-order lag on the supply temperature.
+    Reactive,
+}
+
+/// The heat producer (SPEC §1.4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Producer {
+    /// The mode the plant starts in; the FMU lets an importer override it.
+    #[serde(default)]
+    pub mode: ProducerMode,
+    /// Maximum producer flow ṁ_HP^max [kg/s].
+    pub max_flow_kg_s: f64,
+    /// Lowest supply temperature [K].
+    pub min_supply_temp_k: f64,
+    /// Highest supply temperature [K].
+    pub max_supply_temp_k: f64,
+    /// Gains of the reactive mode.
+    pub reactive: ReactiveProducer,
+}
+
+/// The producer's own controllers in reactive mode (SPEC §1.4).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReactiveProducer {
+    /// Nominal supply temperature T_nom [K].
+    pub nominal_supply_temp_k: f64,
+    /// Return temperature set-point T_ret^set [K].
+    pub return_temp_setpoint_k: f64,
+    /// Proportional gain K_T from return temperature error to supply command [-].
+    pub temp_gain: f64,
+    /// Time constant τ_HP of the supply temperature lag [s].
+    pub time_constant_s: f64,
+    /// Nominal producer flow ṁ_nom [kg/s].
+    pub nominal_flow_kg_s: f64,
+    /// Bypass flow set-point ṁ_B^nom [kg/s].
+    pub nominal_bypass_flow_kg_s: f64,
+    /// Proportional gain K_m from bypass flow error to producer flow [-].
+    pub flow_gain: f64,
+}
+
+/// One lumped, perfectly mixed pipe segment.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Pipe {
+    /// Length L [m].
+    pub length_m: f64,
+    /// Inner diameter D [m].
+    pub diameter_m: f64,
+    /// Heat-transfer coefficient h to the surroundings (for S2: to the
+    /// building) [W/(m² K)].
+    pub heat_transfer_w_m2_k: f64,
+}
+
+impl Pipe {
+    /// Water volume V = π D² L / 4 [m³].
+    pub fn volume_m3(&self) -> f64 {
+        std::f64::consts::PI * self.diameter_m * self.diameter_m * self.length_m / 4.0
+    }
+
+    /// Heat-exchanging surface A = π D L [m²].
+    pub fn surface_m2(&self) -> f64 {
+        std::f64::consts::PI * self.diameter_m * self.length_m
+    }
+
+    /// Thermal conductance h A [W/K].
+    pub fn conductance_w_k(&self) -> f64 {
+        self.heat_transfer_w_m2_k * self.surface_m2()
+    }
+}
+
+/// The five pipe segments a building owns (SPEC §1.1).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct BuildingPipes {
+    /// Supply main segment from the previous node (or the producer).
+    #[serde(rename = "F")]
+    pub supply: Pipe,
+    /// Hot service pipe through the valve.
+    #[serde(rename = "S1")]
+    pub service_supply: Pipe,
+    /// Heat exchanger inside the building.
+    #[serde(rename = "S2")]
+    pub exchanger: Pipe,
+    /// Cold service pipe to the return node.
+    #[serde(rename = "S3")]
+    pub service_return: Pipe,
+    /// Return main segment towards the previous node (or the producer).
+    #[serde(rename = "R")]
+    pub ret: Pipe,
+}
+
+/// A building: its pipes, its thermal mass and its valve limit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Building {
+    /// Name used in FMU variable names (`<name>.T_b`): an identifier.
+    pub name: String,
+    /// The building's pipe segments.
+    pub pipes: BuildingPipes,
+    /// Heat capacity C_b of the building [J/K].
+    pub heat_capacity_j_k: f64,
+    /// Envelope area A_b [m²].
+    pub envelope_area_m2: f64,
+    /// Envelope heat-transfer coefficient h_b [W/(m² K)].
+    pub envelope_coefficient_w_m2_k: f64,
+    /// Maximum differential pressure Δp_max available over the service
+    /// line [Pa] (limits ṁ_U through S2, SPEC §1.2).
+    pub max_differential_pressure_pa: f64,
+}
+
+impl Building {
+    /// Envelope conductance h_b A_b [W/K].
+    pub fn envelope_conductance_w_k(&self) -> f64 {
+        self.envelope_coefficient_w_m2_k * self.envelope_area_m2
+    }
+}
+
+/// Names a building may not take: they would collide with other variables.
+const RESERVED_NAMES: [&str; 3] = ["HP", "bypass", "time"];
+
+impl Network {
+    /// Reads and validates a network file. Errors name the file, and for
+    /// JSON errors the line and column.
+    pub fn from_file(path: &Path) -> Result<Self, ModelError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+            path: path.display().to_string(),
+            source,
+        })?;
+        Self::from_json(&text).map_err(|err| err.in_file(path))
+    }
+
+    /// Parses and validates a network from JSON text.
+    pub fn from_json(text: &str) -> Result<Self, ModelError> {
+        let network: Network = serde_json::from_str(text).map_err(|err| ModelError::Json {
+            file: None,
+            line: err.line(),
+            column: err.column(),
+            message: err.to_string(),
+        })?;
+        network.validate()?;
+        Ok(network)
+    }
+
+    /// The network as pretty JSON (the form shipped in the FMU's resources).
+    pub fn to_json(&self) -> String {
+        // Serializing plain data with finite numbers cannot fail.
+        serde_json::to_string_pretty(self).unwrap_or_default()
+    }
+
+    /// Number of buildings N.
+    pub fn building_count(&self) -> usize {
+        self.buildings.len()
+    }
+
+    /// Index of the building with this name.
+    pub fn building_index(&self, name: &str) -> Option<usize> {
+        self.buildings.iter().position(|b| b.name == name)
+    }
+
+    /// Checks every value: positive geometry and properties, ordered
+    /// temperature limits, unique identifier names, at least one building.
+    pub fn validate(&self) -> Result<(), ModelError> {
+        if self.buildings.is_empty() {
+            return Err(ModelError::invalid(
+                "buildings",
+                "[]",
+                "at least one building",
+            ));
+        }
+        let w = &self.water;
+        positive("water.density_kg_m3", w.density_kg_m3)?;
+        positive("water.specific_heat_j_kg_k", w.specific_heat_j_kg_k)?;
+        positive("water.friction_factor", w.friction_factor)?;
+
+        let p = &self.producer;
+        positive("producer.max_flow_kg_s", p.max_flow_kg_s)?;
+        positive("producer.min_supply_temp_k", p.min_supply_temp_k)?;
+        positive("producer.max_supply_temp_k", p.max_supply_temp_k)?;
+        if p.min_supply_temp_k > p.max_supply_temp_k {
+            return Err(ModelError::invalid(
+                "producer.max_supply_temp_k",
+                &p.max_supply_temp_k.to_string(),
+                "a value not below producer.min_supply_temp_k",
+            ));
+        }
+        let r = &p.reactive;
+        positive(
+            "producer.reactive.nominal_supply_temp_k",
+            r.nominal_supply_temp_k,
+        )?;
+        positive(
+            "producer.reactive.return_temp_setpoint_k",
+            r.return_temp_setpoint_k,
+        )?;
+        non_negative("producer.reactive.temp_gain", r.temp_gain)?;
+        positive("producer.reactive.time_constant_s", r.time_constant_s)?;
+        non_negative("producer.reactive.nominal_flow_kg_s", r.nominal_flow_kg_s)?;
+        non_negative(
+            "producer.reactive.nominal_bypass_flow_kg_s",
+            r.nominal_bypass_flow_kg_s,
+        )?;
+        non_negative("producer.reactive.flow_gain", r.flow_gain)?;
+
+        validate_pipe("bypass", &self.bypass)?;
+        for (i, b) in self.buildings.iter().enumerate() {
+            let at = format!("buildings[{i}]");
+            if !is_identifier(&b.name) {
+                return Err(ModelError::invalid(
+                    &format!("{at}.name"),
+                    &format!("{:?}", b.name),
+                    "an identifier: a letter or '_' followed by letters, digits or '_'",
+                ));
+            }
+            if RESERVED_NAMES.contains(&b.name.as_str()) {
+                return Err(ModelError::invalid(
+                    &format!("{at}.name"),
+                    &format!("{:?}", b.name),
+                    "a name other than HP, bypass or time",
+                ));
+            }
+            if self.buildings[..i].iter().any(|o| o.name == b.name) {
+                return Err(ModelError::invalid(
+                    &format!("{at}.name"),
+                    &format!("{:?}", b.name),
+                    "a name no other building has",
+                ));
+            }
+            let pipes = [
+                ("F", &b.pipes.supply),
+                ("S1", &b.pipes.service_supply),
+                ("S2", &b.pipes.exchanger),
+                ("S3", &b.pipes.service_return),
+                ("R", &b.pipes.ret),
+            ];
+            for (key, pipe) in pipes {
+                validate_pipe(&format!("{at}.pipes.{key}"), pipe)?;
+            }
+            positive(&format!("{at}.heat_capacity_j_k"), b.heat_capacity_j_k)?;
+            positive(&format!("{at}.envelope_area_m2"), b.envelope_area_m2)?;
+            non_negative(
+                &format!("{at}.envelope_coefficient_w_m2_k"),
+                b.envelope_coefficient_w_m2_k,
+            )?;
+            positive(
+                &format!("{at}.max_differential_pressure_pa"),
+                b.max_differential_pressure_pa,
+            )?;
+        }
+        Ok(())
+    }
+}
+
+fn validate_pipe(at: &str, pipe: &Pipe) -> Result<(), ModelError> {
+    positive(&format!("{at}.length_m"), pipe.length_m)?;
+    positive(&format!("{at}.diameter_m"), pipe.diameter_m)?;
+    non_negative(
+        &format!("{at}.heat_transfer_w_m2_k"),
+        pipe.heat_transfer_w_m2_k,
+    )
+}
+
+fn positive(field: &str, value: f64) -> Result<(), ModelError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(ModelError::invalid(
+            field,
+            &value.to_string(),
+            "a finite number > 0",
+        ))
+    }
+}
+
+fn non_negative(field: &str, value: f64) -> Result<(), ModelError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(ModelError::invalid(
+            field,
+            &value.to_string(),
+            "a finite number >= 0",
+        ))
+    }
+}
+
+fn is_identifier(name: &str) -> bool {
+    let mut chars = name.chars();
+    matches!(chars.next(), Some(c) if c.is_ascii_alphabetic() || c == '_')
+        && chars.all(|c| c.is_ascii_alphanumeric() || c == '_')
+}

@@ -1,0 +1,398 @@
+//! The whole plant: the network's ODEs (SPEC §1.3), both producer modes
+//! (§1.4) and the derived quantities (§1.6).
+
+use crate::error::ModelError;
+use crate::hydraulics::{allocate, max_user_flows_kg_s, reactive_producer_flow_kg_s, Flows};
+use crate::network::{Network, ProducerMode};
+use crate::thermal::{Inflow, Segment, StateLayout, ThermalMass, Volume};
+
+/// What the plant receives from outside, held over a step.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Inputs {
+    /// Ambient temperature T_amb [K].
+    pub ambient_temp_k: f64,
+    /// Requested supply temperature T_HP^set [K] (setpoint mode).
+    pub supply_temp_set_k: f64,
+    /// Requested producer flow ṁ_HP^set [kg/s] (setpoint mode).
+    pub producer_flow_set_kg_s: f64,
+    /// Valve flow request ṁ_U,i^req of every building [kg/s].
+    pub flow_requests_kg_s: Vec<f64>,
+}
+
+impl Inputs {
+    /// Checks that every input is a finite number and that there is one
+    /// request per building.
+    pub fn validate(&self, buildings: usize) -> Result<(), ModelError> {
+        let finite = |name: &str, value: f64| {
+            if value.is_finite() {
+                Ok(())
+            } else {
+                Err(ModelError::BadInput {
+                    name: name.to_owned(),
+                    value: value.to_string(),
+                    expected: "a finite number".to_owned(),
+                })
+            }
+        };
+        finite("T_amb", self.ambient_temp_k)?;
+        finite("HP.T_supply_set", self.supply_temp_set_k)?;
+        finite("HP.m_flow_set", self.producer_flow_set_kg_s)?;
+        if self.flow_requests_kg_s.len() != buildings {
+            return Err(ModelError::BadInput {
+                name: "flow requests".to_owned(),
+                value: self.flow_requests_kg_s.len().to_string(),
+                expected: format!("{buildings} requests, one per building"),
+            });
+        }
+        for (i, r) in self.flow_requests_kg_s.iter().enumerate() {
+            finite(&format!("flow request of building {i}"), *r)?;
+        }
+        Ok(())
+    }
+}
+
+/// Where the reactive producer's supply command sits relative to its
+/// limits. In each regime the plant is affine in the temperatures.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]
+pub enum Saturation {
+    /// T_cmd = T_nom + K_T (T_ret^set − T_R,1) lies within the limits.
+    Free,
+    /// T_cmd is held at the upper limit.
+    High,
+    /// T_cmd is held at the lower limit.
+    Low,
+}
+
+/// The thermal coefficients of one building, derived from the network.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BuildingCoefficients {
+    /// Supply main segment F.
+    pub supply: Volume,
+    /// Hot service pipe S1.
+    pub service_supply: Volume,
+    /// Heat exchanger S2; its conductance couples it to the building.
+    pub exchanger: Volume,
+    /// The building's thermal mass.
+    pub mass: ThermalMass,
+    /// Cold service pipe S3.
+    pub service_return: Volume,
+    /// Return main segment R.
+    pub ret: Volume,
+}
+
+/// Derived quantities of one plant state (SPEC §1.6).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Quantities {
+    /// All flows after allocation.
+    pub flows: Flows,
+    /// Supply temperature T_HP actually delivered [K].
+    pub supply_temp_k: f64,
+    /// Return temperature at the producer, T_R,1 [K].
+    pub return_temp_k: f64,
+    /// Heat fed by the producer, Q_HP = ṁ_HP c_p T_HP − ṁ_R,1 c_p T_R,1 [W].
+    pub producer_heat_w: f64,
+    /// Heat to each building, Q_b,i = G_S2 (T_S2,i − T_b,i) [W].
+    pub building_heat_w: Vec<f64>,
+    /// Heat lost by all pipes to the ambient, Σ h A (T − T_amb) [W].
+    pub loss_w: f64,
+}
+
+/// The plant model of a network: the ODEs dT/dt = f(T, inputs).
+#[derive(Debug, Clone)]
+pub struct Plant {
+    network: Network,
+    mode: ProducerMode,
+    layout: StateLayout,
+    coefficients: Vec<BuildingCoefficients>,
+    bypass: Volume,
+    max_user_kg_s: Vec<f64>,
+}
+
+impl Plant {
+    /// Builds the plant of a network (validated first), in the network's
+    /// producer mode.
+    pub fn new(network: Network) -> Result<Self, ModelError> {
+        network.validate()?;
+        let cp = network.water.specific_heat_j_kg_k;
+        let rho = network.water.density_kg_m3;
+        let volume = |pipe: &crate::network::Pipe| Volume {
+            heat_capacity_j_k: rho * cp * pipe.volume_m3(),
+            conductance_w_k: pipe.conductance_w_k(),
+        };
+        let coefficients = network
+            .buildings
+            .iter()
+            .map(|b| BuildingCoefficients {
+                supply: volume(&b.pipes.supply),
+                service_supply: volume(&b.pipes.service_supply),
+                exchanger: volume(&b.pipes.exchanger),
+                mass: ThermalMass {
+                    heat_capacity_j_k: b.heat_capacity_j_k,
+                    envelope_conductance_w_k: b.envelope_conductance_w_k(),
+                },
+                service_return: volume(&b.pipes.service_return),
+                ret: volume(&b.pipes.ret),
+            })
+            .collect();
+        Ok(Plant {
+            mode: network.producer.mode,
+            layout: StateLayout::new(network.building_count()),
+            bypass: volume(&network.bypass),
+            max_user_kg_s: max_user_flows_kg_s(&network),
+            coefficients,
+            network,
+        })
+    }
+
+    /// The network the plant was built from.
+    pub fn network(&self) -> &Network {
+        &self.network
+    }
+
+    /// The producer mode in force.
+    pub fn mode(&self) -> ProducerMode {
+        self.mode
+    }
+
+    /// The state layout (6 N + 2 temperatures).
+    pub fn layout(&self) -> StateLayout {
+        self.layout
+    }
+
+    /// Coefficients of building `i`.
+    pub fn coefficients(&self, i: usize) -> &BuildingCoefficients {
+        &self.coefficients[i]
+    }
+
+    /// ṁ_U^max of every building [kg/s].
+    pub fn max_user_flows_kg_s(&self) -> &[f64] {
+        &self.max_user_kg_s
+    }
+
+    /// A state with every pipe at `pipe_k`, every building at `building_k`,
+    /// and the producer lag at the reactive mode's nominal temperature.
+    pub fn uniform_state(&self, pipe_k: f64, building_k: f64) -> Vec<f64> {
+        let mut x = vec![pipe_k; self.layout.len()];
+        for i in 0..self.layout.buildings() {
+            x[self.layout.at(i, Segment::Building)] = building_k;
+        }
+        x[self.layout.producer_lag()] = self.network.producer.reactive.nominal_supply_temp_k;
+        x
+    }
+
+    /// Flows after allocation for these inputs; in reactive mode the
+    /// producer flow comes from its own controller (the algebraic loop
+    /// solved exactly). Flows do not depend on temperatures.
+    pub fn flows(&self, inputs: &Inputs) -> Flows {
+        let p = &self.network.producer;
+        let producer = match self.mode {
+            ProducerMode::Setpoint => {
+                let set = inputs.producer_flow_set_kg_s;
+                if set.is_nan() {
+                    0.0
+                } else {
+                    set.clamp(0.0, p.max_flow_kg_s)
+                }
+            }
+            ProducerMode::Reactive => reactive_producer_flow_kg_s(
+                &p.reactive,
+                p.max_flow_kg_s,
+                &inputs.flow_requests_kg_s,
+                &self.max_user_kg_s,
+            ),
+        };
+        allocate(producer, &inputs.flow_requests_kg_s, &self.max_user_kg_s)
+    }
+
+    /// The reactive producer's unclamped supply command
+    /// T_nom + K_T (T_ret^set − T_R,1) [K].
+    fn raw_command_k(&self, x: &[f64]) -> f64 {
+        let r = &self.network.producer.reactive;
+        r.nominal_supply_temp_k
+            + r.temp_gain * (r.return_temp_setpoint_k - x[self.layout.at(0, Segment::R)])
+    }
+
+    /// The saturation regime of the reactive producer at state `x`
+    /// (always `Free` in setpoint mode).
+    pub fn saturation(&self, x: &[f64]) -> Saturation {
+        if self.mode == ProducerMode::Setpoint {
+            return Saturation::Free;
+        }
+        let p = &self.network.producer;
+        let cmd = self.raw_command_k(x);
+        if cmd > p.max_supply_temp_k {
+            Saturation::High
+        } else if cmd < p.min_supply_temp_k {
+            Saturation::Low
+        } else {
+            Saturation::Free
+        }
+    }
+
+    /// The reactive command's distance to the limit that separates
+    /// `regime` from its neighbour `bound` (positive inside `regime`).
+    pub(crate) fn margin_k(&self, x: &[f64], bound: Saturation) -> f64 {
+        let p = &self.network.producer;
+        let cmd = self.raw_command_k(x);
+        match bound {
+            Saturation::High => cmd - p.max_supply_temp_k,
+            Saturation::Low => p.min_supply_temp_k - cmd,
+            Saturation::Free => 0.0,
+        }
+    }
+
+    /// Supply temperature delivered by the producer [K].
+    pub fn supply_temp_k(&self, x: &[f64], inputs: &Inputs) -> f64 {
+        let p = &self.network.producer;
+        match self.mode {
+            ProducerMode::Setpoint => {
+                let set = inputs.supply_temp_set_k;
+                if set.is_nan() {
+                    p.min_supply_temp_k
+                } else {
+                    set.clamp(p.min_supply_temp_k, p.max_supply_temp_k)
+                }
+            }
+            ProducerMode::Reactive => x[self.layout.producer_lag()],
+        }
+    }
+
+    /// dT/dt of every state for state `x`, inputs and their flows.
+    pub fn derivatives(&self, x: &[f64], inputs: &Inputs, flows: &Flows, dx: &mut [f64]) {
+        let regime = self.saturation(x);
+        self.derivatives_in(regime, x, inputs, flows, dx);
+    }
+
+    /// dT/dt with the reactive producer held in `regime`: an affine function
+    /// of `x`. This is the one place the network's heat balances are
+    /// assembled (SPEC §1.3).
+    pub(crate) fn derivatives_in(
+        &self,
+        regime: Saturation,
+        x: &[f64],
+        inputs: &Inputs,
+        flows: &Flows,
+        dx: &mut [f64],
+    ) {
+        let cp = self.network.water.specific_heat_j_kg_k;
+        let amb = inputs.ambient_temp_k;
+        let l = self.layout;
+        let n = l.buildings();
+        let t = |i: usize, s: Segment| x[l.at(i, s)];
+        let inflow = |m: f64, temp: f64| Inflow {
+            mass_flow_kg_s: m,
+            temp_k: temp,
+        };
+
+        let mut inlet_k = self.supply_temp_k(x, inputs);
+        for i in 0..n {
+            let c = &self.coefficients[i];
+            let (m_f, m_u, m_r) = (
+                flows.supply_kg_s[i],
+                flows.user_kg_s[i],
+                flows.return_kg_s[i],
+            );
+            let (tf, ts1, ts2, tb, ts3, tr) = (
+                t(i, Segment::F),
+                t(i, Segment::S1),
+                t(i, Segment::S2),
+                t(i, Segment::Building),
+                t(i, Segment::S3),
+                t(i, Segment::R),
+            );
+            let (m_next, t_next) = if i + 1 < n {
+                (flows.return_kg_s[i + 1], t(i + 1, Segment::R))
+            } else {
+                (flows.bypass_kg_s, x[l.bypass()])
+            };
+            let exchanged_w = c.exchanger.exchange_w(ts2, tb);
+            dx[l.at(i, Segment::F)] = c.supply.rate(cp, &[inflow(m_f, inlet_k)], m_f, tf, amb);
+            dx[l.at(i, Segment::S1)] = c.service_supply.rate(cp, &[inflow(m_u, tf)], m_u, ts1, amb);
+            dx[l.at(i, Segment::S2)] = c.exchanger.rate(cp, &[inflow(m_u, ts1)], m_u, ts2, tb);
+            dx[l.at(i, Segment::Building)] = c.mass.rate(exchanged_w, tb, amb);
+            dx[l.at(i, Segment::S3)] =
+                c.service_return
+                    .rate(cp, &[inflow(m_u, ts2)], m_u, ts3, amb);
+            dx[l.at(i, Segment::R)] = c.ret.rate(
+                cp,
+                &[inflow(m_u, ts3), inflow(m_next, t_next)],
+                m_r,
+                tr,
+                amb,
+            );
+            inlet_k = tf;
+        }
+        let m_b = flows.bypass_kg_s;
+        let last_f = t(n - 1, Segment::F);
+        dx[l.bypass()] = self
+            .bypass
+            .rate(cp, &[inflow(m_b, last_f)], m_b, x[l.bypass()], amb);
+
+        let lag = l.producer_lag();
+        dx[lag] = match self.mode {
+            ProducerMode::Setpoint => 0.0,
+            ProducerMode::Reactive => {
+                let p = &self.network.producer;
+                let command = match regime {
+                    Saturation::Free => self.raw_command_k(x),
+                    Saturation::High => p.max_supply_temp_k,
+                    Saturation::Low => p.min_supply_temp_k,
+                };
+                (command - x[lag]) / p.reactive.time_constant_s
+            }
+        };
+    }
+
+    /// Derived quantities at state `x` (SPEC §1.6).
+    pub fn quantities(&self, x: &[f64], inputs: &Inputs) -> Quantities {
+        let flows = self.flows(inputs);
+        let cp = self.network.water.specific_heat_j_kg_k;
+        let amb = inputs.ambient_temp_k;
+        let l = self.layout;
+        let supply_temp_k = self.supply_temp_k(x, inputs);
+        let return_temp_k = x[l.at(0, Segment::R)];
+        let building_heat_w = (0..l.buildings())
+            .map(|i| {
+                self.coefficients[i]
+                    .exchanger
+                    .exchange_w(x[l.at(i, Segment::S2)], x[l.at(i, Segment::Building)])
+            })
+            .collect();
+        let mut loss_w = self.bypass.exchange_w(x[l.bypass()], amb);
+        for (i, c) in self.coefficients.iter().enumerate() {
+            loss_w += c.supply.exchange_w(x[l.at(i, Segment::F)], amb)
+                + c.service_supply.exchange_w(x[l.at(i, Segment::S1)], amb)
+                + c.service_return.exchange_w(x[l.at(i, Segment::S3)], amb)
+                + c.ret.exchange_w(x[l.at(i, Segment::R)], amb);
+        }
+        Quantities {
+            producer_heat_w: flows.producer_kg_s * cp * supply_temp_k
+                - flows.return_kg_s[0] * cp * return_temp_k,
+            supply_temp_k,
+            return_temp_k,
+            building_heat_w,
+            loss_w,
+            flows,
+        }
+    }
+
+    /// Heat stored in the water of every pipe, Σ ρ c_p V T [J] (the energy
+    /// balance's store: buildings and the producer lag excluded).
+    pub fn stored_heat_j(&self, x: &[f64]) -> f64 {
+        let l = self.layout;
+        let mut stored = self.bypass.heat_capacity_j_k * x[l.bypass()];
+        for (i, c) in self.coefficients.iter().enumerate() {
+            stored += c.supply.heat_capacity_j_k * x[l.at(i, Segment::F)]
+                + c.service_supply.heat_capacity_j_k * x[l.at(i, Segment::S1)]
+                + c.exchanger.heat_capacity_j_k * x[l.at(i, Segment::S2)]
+                + c.service_return.heat_capacity_j_k * x[l.at(i, Segment::S3)]
+                + c.ret.heat_capacity_j_k * x[l.at(i, Segment::R)];
+        }
+        stored
+    }
+
+    /// Overrides the producer mode.
+    pub fn set_mode(&mut self, mode: ProducerMode) {
+        self.mode = mode;
+    }
+}
