@@ -1,0 +1,105 @@
+//! Loading and validating network files: clear errors that name the field.
+
+mod common;
+
+use common::{paper_network, scenario_path};
+use models::{ModelError, Network};
+
+fn paper_json() -> serde_json::Value {
+    let text = std::fs::read_to_string(scenario_path("networks/paper-3.json")).expect("readable");
+    serde_json::from_str(&text).expect("json")
+}
+
+fn error_of(value: &serde_json::Value) -> String {
+    Network::from_json(&value.to_string())
+        .expect_err("invalid network")
+        .to_string()
+}
+
+#[test]
+fn the_benchmark_loads_with_three_identical_buildings() {
+    let network = paper_network();
+    let names: Vec<_> = network.buildings.iter().map(|b| b.name.as_str()).collect();
+    assert_eq!(names, ["A", "B", "C"]);
+    assert_eq!(network.buildings[0], network.buildings[1].clone_named("A"));
+    // The derived values of SPEC §1.5.
+    let b = &network.buildings[0];
+    assert!((b.pipes.exchanger.conductance_w_k() - 1099.6).abs() < 0.05);
+    assert!((b.pipes.supply.conductance_w_k() - 75.40).abs() < 0.005);
+    assert!((b.pipes.service_supply.conductance_w_k() - 2.356).abs() < 0.0005);
+}
+
+trait CloneNamed {
+    fn clone_named(&self, name: &str) -> Self;
+}
+
+impl CloneNamed for models::Building {
+    fn clone_named(&self, name: &str) -> Self {
+        let mut b = self.clone();
+        b.name = name.to_owned();
+        b
+    }
+}
+
+#[test]
+fn json_round_trips() {
+    let network = paper_network();
+    let again = Network::from_json(&network.to_json()).expect("round trip");
+    assert_eq!(network, again);
+}
+
+#[test]
+fn unknown_field_is_named() {
+    let mut v = paper_json();
+    v["buildings"][1]["colour"] = "red".into();
+    let err = error_of(&v);
+    assert!(err.contains("colour") && err.contains("line"), "{err}");
+}
+
+#[test]
+fn negative_length_is_named_with_its_path() {
+    let mut v = paper_json();
+    v["buildings"][2]["pipes"]["F"]["length_m"] = (-40.0).into();
+    let err = error_of(&v);
+    assert!(err.contains("buildings[2].pipes.F.length_m = -40"), "{err}");
+    assert!(err.contains("> 0"), "{err}");
+}
+
+#[test]
+fn no_buildings_is_rejected() {
+    let mut v = paper_json();
+    v["buildings"] = serde_json::json!([]);
+    assert!(error_of(&v).contains("at least one building"));
+}
+
+#[test]
+fn duplicate_and_malformed_names_are_rejected() {
+    let mut v = paper_json();
+    v["buildings"][1]["name"] = "A".into();
+    assert!(error_of(&v).contains("buildings[1].name"));
+    v["buildings"][1]["name"] = "1st".into();
+    assert!(error_of(&v).contains("identifier"));
+    v["buildings"][1]["name"] = "HP".into();
+    assert!(error_of(&v).contains("other than HP"));
+}
+
+#[test]
+fn inverted_supply_limits_are_rejected() {
+    let mut v = paper_json();
+    v["producer"]["min_supply_temp_k"] = 360.0.into();
+    assert!(error_of(&v).contains("producer.max_supply_temp_k"));
+}
+
+#[test]
+fn file_errors_name_the_file_and_position() {
+    let dir = std::env::temp_dir().join(format!("models-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("broken.json");
+    std::fs::write(&path, "{\n  \"water\": {,\n}").expect("write");
+    let err = Network::from_file(&path).expect_err("malformed");
+    assert!(matches!(err, ModelError::Json { line: 2, .. }), "{err:?}");
+    assert!(err.to_string().contains("broken.json"), "{err}");
+    let missing = Network::from_file(&dir.join("missing.json")).expect_err("missing");
+    assert!(missing.to_string().contains("missing.json"));
+    std::fs::remove_dir_all(&dir).ok();
+}
