@@ -15,6 +15,7 @@
 #![forbid(unsafe_code)]
 
 mod error;
+mod expm;
 pub mod hydraulics;
 mod network;
 mod plant;

@@ -9,7 +9,7 @@
 //! exp([[A, b], [0, 0]] t) = [[Φ, γ], [0, 1]],   x(t) = Φ x(0) + γ
 //! ```
 //!
-//! computed by scaling and squaring (nalgebra's Padé approximant), stable
+//! computed by scaling and squaring with a Padé approximant ([`crate::expm`]), stable
 //! for any stiffness. A and b are read off the one assembly of the heat
 //! balances ([`Plant::derivatives_in`]) by evaluating it at the unit vectors,
 //! so no equation is written twice. When the reactive producer's command
@@ -21,6 +21,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::ModelError;
+use crate::expm::expm;
 use crate::hydraulics::Flows;
 use crate::plant::{Inputs, Plant, Saturation};
 
@@ -93,7 +94,7 @@ impl Stepper {
         let mut left_s = dt_s;
         while left_s > 0.0 {
             let generator = generator(plant, regime, inputs, &flows);
-            let end = self.advance(&generator, &state, left_s);
+            let end = self.advance(&generator, &state, left_s)?;
             let end_regime = plant.saturation(&end);
             if end_regime == regime || report.crossings >= MAX_CROSSINGS {
                 state = end;
@@ -117,13 +118,13 @@ impl Stepper {
             let (mut lo, mut hi) = (0.0, left_s);
             while hi - lo > CROSSING_RESOLUTION_S * left_s.max(1.0) {
                 let mid = 0.5 * (lo + hi);
-                if inside(&exact(&generator, &state, mid)) {
+                if inside(&exact(&generator, &state, mid)?) {
                     lo = mid;
                 } else {
                     hi = mid;
                 }
             }
-            state = exact(&generator, &state, hi);
+            state = exact(&generator, &state, hi)?;
             left_s -= hi;
             report.crossings += 1;
             regime = if regime == Saturation::Free {
@@ -144,7 +145,12 @@ impl Stepper {
     }
 
     /// x(t) from `x0` under `generator`, through the cache.
-    fn advance(&mut self, generator: &DMatrix<f64>, x0: &[f64], dt_s: f64) -> Vec<f64> {
+    fn advance(
+        &mut self,
+        generator: &DMatrix<f64>,
+        x0: &[f64],
+        dt_s: f64,
+    ) -> Result<Vec<f64>, ModelError> {
         let dt_bits = dt_s.to_bits();
         let hit = self
             .cache
@@ -159,12 +165,12 @@ impl Stepper {
                 self.cache.push(Propagator {
                     generator: generator.clone(),
                     dt_bits,
-                    exponential: (generator * dt_s).exp(),
+                    exponential: exponential(generator, dt_s)?,
                 });
                 self.cache.len() - 1
             }
         };
-        apply(&self.cache[index].exponential, x0)
+        Ok(apply(&self.cache[index].exponential, x0))
     }
 }
 
@@ -192,8 +198,16 @@ fn generator(plant: &Plant, regime: Saturation, inputs: &Inputs, flows: &Flows) 
 }
 
 /// x(t) = Φ x0 + γ without the cache (used while locating crossings).
-fn exact(generator: &DMatrix<f64>, x0: &[f64], t_s: f64) -> Vec<f64> {
-    apply(&(generator * t_s).exp(), x0)
+fn exact(generator: &DMatrix<f64>, x0: &[f64], t_s: f64) -> Result<Vec<f64>, ModelError> {
+    Ok(apply(&exponential(generator, t_s)?, x0))
+}
+
+fn exponential(generator: &DMatrix<f64>, t_s: f64) -> Result<DMatrix<f64>, ModelError> {
+    expm(generator, t_s).ok_or_else(|| ModelError::BadInput {
+        name: "plant dynamics".to_owned(),
+        value: "non-finite".to_owned(),
+        expected: "finite coefficients and inputs".to_owned(),
+    })
 }
 
 fn apply(exponential: &DMatrix<f64>, x0: &[f64]) -> Vec<f64> {
