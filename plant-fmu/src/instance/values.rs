@@ -1,0 +1,427 @@
+//! Reading and writing variables by value reference (fmi2Get/Set…), with
+//! the checks of SPEC §2: every value is validated before any is applied,
+//! so a rejected batch changes nothing.
+
+use models::{Inputs, Quantities, Segment};
+
+use super::{input_value, Instance, Machine, GET_STATES};
+use crate::error::{Error, Warnings};
+use crate::variables::{
+    self, BuildingParam, Derived, InputSlot, Kind, Param, PipeId, PipeParam, Unit, Variable,
+};
+
+/// Plausible temperatures for inputs, start values and temperature
+/// parameters [K] (−100 °C … 200 °C); outside, a value is a mistake.
+pub const TEMP_RANGE_K: (f64, f64) = (173.15, 473.15);
+/// Largest flow request accepted [kg/s]; above, a value is a mistake.
+pub const MAX_FLOW_REQUEST_KG_S: f64 = 1000.0;
+
+const SET_STATES: [Machine; 5] = [
+    Machine::Instantiated,
+    Machine::InitializationMode,
+    Machine::EventMode,
+    Machine::ContinuousTimeMode,
+    Machine::StepComplete,
+];
+
+/// Quantities computed at most once per call, on first use.
+#[derive(Default)]
+struct Evaluation {
+    quantities: Option<Quantities>,
+    derivatives: Option<Vec<f64>>,
+}
+
+impl Evaluation {
+    fn quantities(&mut self, instance: &Instance) -> Result<&Quantities, Error> {
+        let q = match self.quantities.take() {
+            Some(q) => q,
+            None => instance
+                .plant()?
+                .quantities(instance.current_state(), &instance.core.inputs),
+        };
+        Ok(self.quantities.insert(q))
+    }
+
+    fn derivatives(&mut self, instance: &Instance) -> Result<&[f64], Error> {
+        let dx = match self.derivatives.take() {
+            Some(dx) => dx,
+            None => {
+                let mut dx = vec![0.0; instance.state_count()];
+                instance.derivatives(&mut dx)?;
+                dx
+            }
+        };
+        Ok(self.derivatives.insert(dx))
+    }
+}
+
+impl Instance {
+    /// The variable of a value reference.
+    fn variable(&self, vr: u32) -> Result<&Variable, Error> {
+        usize::try_from(vr)
+            .ok()
+            .and_then(|i| self.vars.get(i))
+            .ok_or_else(|| {
+                Error::new(format!(
+                    "unknown value reference {vr} (this FMU has value references 0 to {})",
+                    self.vars.len().saturating_sub(1)
+                ))
+            })
+    }
+
+    /// fmi2GetReal.
+    pub fn get_real(&self, vrs: &[u32], values: &mut [f64]) -> Result<(), Error> {
+        self.require("fmi2GetReal", &GET_STATES)?;
+        same_len(vrs.len(), values.len())?;
+        let mut eval = Evaluation::default();
+        for (&vr, out) in vrs.iter().zip(values.iter_mut()) {
+            let var = self.variable(vr)?;
+            *out = match var.kind {
+                Kind::Input(slot) => input_value(&self.core.inputs, slot),
+                Kind::State(i) => self.current_state()[i],
+                Kind::Derivative(i) => eval.derivatives(self)?[i],
+                Kind::Derived(d) => derived_value(eval.quantities(self)?, d),
+                Kind::Param(p) => p.get(&self.core.network),
+                Kind::Start(i) => self.core.starts[i],
+                Kind::Mode => return Err(wrong_type(var, "Real", "Integer")),
+            };
+        }
+        Ok(())
+    }
+
+    /// fmi2SetReal: validates every value, then applies them all.
+    pub fn set_real(&mut self, vrs: &[u32], values: &[f64]) -> Result<Warnings, Error> {
+        self.require("fmi2SetReal", &SET_STATES)?;
+        same_len(vrs.len(), values.len())?;
+        let mut warnings = Vec::new();
+        let mut plan = Vec::with_capacity(vrs.len());
+        for (&vr, &value) in vrs.iter().zip(values) {
+            let var = self.variable(vr)?;
+            self.check_real(var, value, &mut warnings)?;
+            plan.push((var.kind, value));
+        }
+        for (kind, value) in plan {
+            match kind {
+                Kind::Input(slot) => *input_mut(&mut self.core.inputs, slot) = value,
+                Kind::Param(p) => p.set(&mut self.core.network, value),
+                Kind::Start(i) => self.core.starts[i] = value,
+                _ => {}
+            }
+        }
+        Ok(warnings)
+    }
+
+    /// Whether `value` may be written to `var` now.
+    fn check_real(&self, var: &Variable, value: f64, warnings: &mut Warnings) -> Result<(), Error> {
+        let name = &var.name;
+        if matches!(var.kind, Kind::Mode) {
+            return Err(wrong_type(var, "Real", "Integer"));
+        }
+        if !value.is_finite() {
+            return Err(Error::new(format!(
+                "{name} = {value}: expected a finite number; the value is unchanged"
+            )));
+        }
+        match var.kind {
+            Kind::Input(slot) => self.check_input(name, slot, value, warnings),
+            Kind::Param(p) => {
+                self.require_fixed(var)?;
+                check_param(name, p, value)
+            }
+            Kind::Start(_) => {
+                self.require_fixed(var)?;
+                check_temperature(name, value)
+            }
+            Kind::State(_) | Kind::Derivative(_) | Kind::Derived(_) | Kind::Mode => {
+                Err(Error::new(format!(
+                    "{name} is computed by the FMU ({:?}); it cannot be set",
+                    var.causality
+                )))
+            }
+        }
+    }
+
+    fn check_input(
+        &self,
+        name: &str,
+        slot: InputSlot,
+        value: f64,
+        warnings: &mut Warnings,
+    ) -> Result<(), Error> {
+        match slot {
+            InputSlot::AmbientTemp => check_temperature(name, value),
+            InputSlot::SupplyTempSet => {
+                check_temperature(name, value)?;
+                let p = &self.core.network.producer;
+                if value < p.min_supply_temp_k || value > p.max_supply_temp_k {
+                    warnings.push(format!(
+                        "{name} = {value} K is outside the producer's supply range [{}, {}] K; it is clamped",
+                        p.min_supply_temp_k, p.max_supply_temp_k
+                    ));
+                }
+                Ok(())
+            }
+            InputSlot::ProducerFlowSet | InputSlot::FlowRequest(_) => {
+                if value > MAX_FLOW_REQUEST_KG_S {
+                    return Err(Error::new(format!(
+                        "{name} = {value} kg/s: expected at most {MAX_FLOW_REQUEST_KG_S} kg/s; the value is unchanged"
+                    )));
+                }
+                if value < 0.0 {
+                    warnings.push(format!(
+                        "{name} = {value} kg/s is negative; the flow is clamped to 0"
+                    ));
+                }
+                Ok(())
+            }
+        }
+    }
+
+    /// Fails unless parameters (variability fixed) may still be set.
+    fn require_fixed(&self, var: &Variable) -> Result<(), Error> {
+        match self.core.machine {
+            Machine::Instantiated | Machine::InitializationMode => Ok(()),
+            state => Err(Error::new(format!(
+                "{} is a parameter (variability fixed): it can only be set before fmi2ExitInitializationMode, not in state {state:?}",
+                var.name
+            ))),
+        }
+    }
+
+    /// fmi2GetInteger: only the Enumeration `HP.mode`.
+    pub fn get_integer(&self, vrs: &[u32], values: &mut [i32]) -> Result<(), Error> {
+        self.require("fmi2GetInteger", &GET_STATES)?;
+        same_len(vrs.len(), values.len())?;
+        for (&vr, out) in vrs.iter().zip(values.iter_mut()) {
+            let var = self.variable(vr)?;
+            if var.kind != Kind::Mode {
+                return Err(wrong_type(var, "Integer", "Real"));
+            }
+            *out = variables::mode_value(self.core.network.producer.mode);
+        }
+        Ok(())
+    }
+
+    /// fmi2SetInteger: only the Enumeration `HP.mode`, before the end of
+    /// initialization.
+    pub fn set_integer(&mut self, vrs: &[u32], values: &[i32]) -> Result<(), Error> {
+        self.require("fmi2SetInteger", &SET_STATES)?;
+        same_len(vrs.len(), values.len())?;
+        let mut plan = Vec::with_capacity(vrs.len());
+        for (&vr, &value) in vrs.iter().zip(values) {
+            let var = self.variable(vr)?;
+            if var.kind != Kind::Mode {
+                return Err(wrong_type(var, "Integer", "Real"));
+            }
+            self.require_fixed(var)?;
+            let mode = variables::mode_from_value(value).ok_or_else(|| {
+                Error::new(format!(
+                    "{} = {value}: expected {} (setpoint) or {} (reactive)",
+                    var.name,
+                    variables::MODE_SETPOINT,
+                    variables::MODE_REACTIVE
+                ))
+            })?;
+            plan.push(mode);
+        }
+        if let Some(&mode) = plan.last() {
+            self.core.network.producer.mode = mode;
+        }
+        Ok(())
+    }
+
+    /// fmi2Get/SetBoolean and fmi2Get/SetString: this FMU has no such
+    /// variables, so any value reference is an error.
+    pub fn no_variables_of_type(
+        &self,
+        function: &str,
+        type_name: &str,
+        vrs: &[u32],
+    ) -> Result<(), Error> {
+        let allowed = if function.starts_with("fmi2Get") {
+            &GET_STATES[..]
+        } else {
+            &SET_STATES[..]
+        };
+        self.require(function, allowed)?;
+        match vrs.first() {
+            None => Ok(()),
+            Some(&vr) => {
+                let var = self.variable(vr)?;
+                let actual = if var.kind == Kind::Mode {
+                    "Integer"
+                } else {
+                    "Real"
+                };
+                Err(wrong_type(var, type_name, actual))
+            }
+        }
+    }
+}
+
+fn same_len(vrs: usize, values: usize) -> Result<(), Error> {
+    if vrs == values {
+        Ok(())
+    } else {
+        Err(Error::new(format!(
+            "{vrs} value references but {values} values"
+        )))
+    }
+}
+
+fn wrong_type(var: &Variable, asked: &str, actual: &str) -> Error {
+    Error::new(format!(
+        "{} (value reference {}) is of type {actual}, not {asked}: use fmi2Get/Set{actual}",
+        var.name, var.vr
+    ))
+}
+
+/// A temperature must lie in [`TEMP_RANGE_K`].
+fn check_temperature(name: &str, value: f64) -> Result<(), Error> {
+    let (lo, hi) = TEMP_RANGE_K;
+    if (lo..=hi).contains(&value) {
+        Ok(())
+    } else {
+        Err(Error::new(format!(
+            "{name} = {value} K is not a plausible temperature: expected {lo} to {hi} K; the value is unchanged"
+        )))
+    }
+}
+
+/// Parameters are finite and positive (or non-negative where the
+/// parameter may be zero); temperature parameters are plausible.
+pub(crate) fn check_param(name: &str, param: Param, value: f64) -> Result<(), Error> {
+    let ok = if param.may_be_zero() {
+        value.is_finite() && value >= 0.0
+    } else {
+        value.is_finite() && value > 0.0
+    };
+    if !ok {
+        let expected = if param.may_be_zero() { ">= 0" } else { "> 0" };
+        return Err(Error::new(format!(
+            "{name} = {value}: expected a finite number {expected}; the value is unchanged"
+        )));
+    }
+    if param_unit(param) == Unit::Kelvin {
+        check_temperature(name, value)?;
+    }
+    Ok(())
+}
+
+fn param_unit(param: Param) -> Unit {
+    match param {
+        Param::ProducerMinTemp
+        | Param::ProducerMaxTemp
+        | Param::NominalSupplyTemp
+        | Param::ReturnTempSetpoint => Unit::Kelvin,
+        _ => Unit::One,
+    }
+}
+
+/// The input a slot addresses.
+pub(crate) fn input_mut(inputs: &mut Inputs, slot: InputSlot) -> &mut f64 {
+    match slot {
+        InputSlot::AmbientTemp => &mut inputs.ambient_temp_k,
+        InputSlot::SupplyTempSet => &mut inputs.supply_temp_set_k,
+        InputSlot::ProducerFlowSet => &mut inputs.producer_flow_set_kg_s,
+        InputSlot::FlowRequest(i) => &mut inputs.flow_requests_kg_s[i],
+    }
+}
+
+fn derived_value(q: &Quantities, d: Derived) -> f64 {
+    match d {
+        Derived::SupplyFlow(i) => q.flows.supply_kg_s[i],
+        Derived::UserFlow(i) => q.flows.user_kg_s[i],
+        Derived::ReturnFlow(i) => q.flows.return_kg_s[i],
+        Derived::BuildingHeat(i) => q.building_heat_w[i],
+        Derived::BypassFlow => q.flows.bypass_kg_s,
+        Derived::SupplyTemp => q.supply_temp_k,
+        Derived::ProducerFlow => q.flows.producer_kg_s,
+        Derived::ReturnTemp => q.return_temp_k,
+        Derived::ProducerHeat => q.producer_heat_w,
+    }
+}
+
+/// The path of a parameter's field in the network JSON, as
+/// [`models::Network::validate`] names it.
+pub(crate) fn network_field(param: Param) -> String {
+    let pipe_field = |pp: PipeParam| match pp {
+        PipeParam::Length => "length_m",
+        PipeParam::Diameter => "diameter_m",
+        PipeParam::HeatTransfer => "heat_transfer_w_m2_k",
+    };
+    match param {
+        Param::Density => "water.density_kg_m3".to_owned(),
+        Param::SpecificHeat => "water.specific_heat_j_kg_k".to_owned(),
+        Param::FrictionFactor => "water.friction_factor".to_owned(),
+        Param::ProducerMaxFlow => "producer.max_flow_kg_s".to_owned(),
+        Param::ProducerMinTemp => "producer.min_supply_temp_k".to_owned(),
+        Param::ProducerMaxTemp => "producer.max_supply_temp_k".to_owned(),
+        Param::NominalSupplyTemp => "producer.reactive.nominal_supply_temp_k".to_owned(),
+        Param::ReturnTempSetpoint => "producer.reactive.return_temp_setpoint_k".to_owned(),
+        Param::TempGain => "producer.reactive.temp_gain".to_owned(),
+        Param::TimeConstant => "producer.reactive.time_constant_s".to_owned(),
+        Param::NominalFlow => "producer.reactive.nominal_flow_kg_s".to_owned(),
+        Param::NominalBypassFlow => "producer.reactive.nominal_bypass_flow_kg_s".to_owned(),
+        Param::FlowGain => "producer.reactive.flow_gain".to_owned(),
+        Param::Building(i, bp) => {
+            let field = match bp {
+                BuildingParam::HeatCapacity => "heat_capacity_j_k",
+                BuildingParam::EnvelopeArea => "envelope_area_m2",
+                BuildingParam::EnvelopeCoefficient => "envelope_coefficient_w_m2_k",
+                BuildingParam::MaxDifferentialPressure => "max_differential_pressure_pa",
+            };
+            format!("buildings[{i}].{field}")
+        }
+        Param::Pipe(PipeId::Bypass, pp) => format!("bypass.{}", pipe_field(pp)),
+        Param::Pipe(PipeId::Building(i, seg), pp) => {
+            let key = match seg {
+                Segment::F => "F",
+                Segment::S1 => "S1",
+                Segment::S2 => "S2",
+                Segment::S3 => "S3",
+                Segment::R | Segment::Building => "R",
+            };
+            format!("buildings[{i}].pipes.{key}.{}", pipe_field(pp))
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use models::{ModelError, Network};
+
+    /// Every parameter's field path is the one `Network::validate` names,
+    /// so errors at initialization can name the FMU parameter.
+    #[test]
+    fn network_fields_match_the_validation_names() {
+        let json = include_str!("../../../scenarios/networks/paper-3.json");
+        let network = Network::from_json(json).expect("valid network");
+        let mut checked = 0;
+        for var in variables::variables(&network) {
+            let Kind::Param(p) = var.kind else { continue };
+            let mut broken = network.clone();
+            p.set(&mut broken, -1.0);
+            match broken.validate() {
+                Err(ModelError::Invalid { field, .. }) => {
+                    assert_eq!(field, network_field(p), "{}", var.name);
+                    checked += 1;
+                }
+                other => panic!("{}: {other:?}", var.name),
+            }
+        }
+        assert!(checked > 50, "{checked}");
+    }
+
+    #[test]
+    fn parameter_checks_follow_may_be_zero_and_temperature_ranges() {
+        assert!(check_param("HP.K_T", Param::TempGain, 0.0).is_ok());
+        assert!(check_param("water.rho", Param::Density, 0.0).is_err());
+        assert!(check_param("water.rho", Param::Density, f64::NAN).is_err());
+        assert!(check_param("HP.T_nominal", Param::NominalSupplyTemp, 348.15).is_ok());
+        let err = check_param("HP.T_nominal", Param::NominalSupplyTemp, 1000.0)
+            .expect_err("implausible temperature");
+        assert!(err.message.contains("HP.T_nominal"), "{}", err.message);
+    }
+}
