@@ -1,0 +1,197 @@
+//! Packing the plant FMU (SPEC §2): the network file, the generated
+//! `modelDescription.xml` and the `plant-fmu` shared library, zipped as
+//! `<modelIdentifier>.fmu`.
+//!
+//! The archive is deterministic: fixed entry order, modification time
+//! (1980-01-01, the zip epoch), permissions and compression, so the same
+//! network and library always give the same bytes.
+
+use std::fs;
+use std::io::{self, Cursor, Write};
+use std::path::{Path, PathBuf};
+
+use models::{ModelError, Network};
+use plant_fmu::{model_description, MODEL_IDENTIFIER, NETWORK_RESOURCE};
+use zip::write::SimpleFileOptions;
+use zip::{CompressionMethod, DateTime, ZipWriter};
+
+/// The network packed when none is given (relative to the current directory).
+pub const DEFAULT_NETWORK: &str = "scenarios/networks/paper-3.json";
+
+/// Environment variable naming the plant's shared library.
+pub const PLANT_LIBRARY_ENV: &str = "DHN_PLANT_LIBRARY";
+
+/// File name of the `plant-fmu` cdylib as cargo builds it.
+pub const PLANT_LIBRARY_FILE: &str = "libplant_fmu.so";
+
+/// The binaries folder of the platform inside the FMU.
+const PLATFORM_DIR: &str = "binaries/linux64";
+
+/// Why an FMU could not be packed.
+#[derive(Debug, thiserror::Error)]
+pub enum PackageError {
+    /// The network file does not exist.
+    #[error("network file {} not found", .0.display())]
+    NetworkNotFound(PathBuf),
+    /// The network file is not a valid network.
+    #[error("cannot load the network {}", path.display())]
+    Network {
+        /// The network file.
+        path: PathBuf,
+        /// What is wrong with it.
+        #[source]
+        source: ModelError,
+    },
+    /// No plant library where it was looked for.
+    #[error(
+        "the plant library {PLANT_LIBRARY_FILE} was not found (looked at {}); \
+         run `cargo build --release` first, or pass --library or set ${PLANT_LIBRARY_ENV}",
+        display_paths(.searched)
+    )]
+    LibraryNotFound {
+        /// The paths tried, in order.
+        searched: Vec<PathBuf>,
+    },
+    /// A file could not be read.
+    #[error("cannot read {}", path.display())]
+    Read {
+        /// The file.
+        path: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: io::Error,
+    },
+    /// The FMU could not be written.
+    #[error("cannot write {}", path.display())]
+    Write {
+        /// The output file.
+        path: PathBuf,
+        /// The I/O error.
+        #[source]
+        source: io::Error,
+    },
+    /// The zip archive could not be assembled.
+    #[error("cannot assemble the FMU archive")]
+    Zip(#[from] zip::result::ZipError),
+}
+
+fn display_paths(paths: &[PathBuf]) -> String {
+    if paths.is_empty() {
+        return "nothing".to_owned();
+    }
+    paths
+        .iter()
+        .map(|p| p.display().to_string())
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+/// What [`write_fmu`] packed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Packed {
+    /// The FMU's GUID.
+    pub guid: String,
+    /// The shared library that was packed.
+    pub library: PathBuf,
+}
+
+/// Packs the network at `network_path` into the FMU `out` (parent
+/// directories are created). The plant library is `library` if given, else
+/// [`find_library`]'s.
+pub fn write_fmu(
+    network_path: &Path,
+    out: &Path,
+    library: Option<&Path>,
+) -> Result<Packed, PackageError> {
+    if !network_path.is_file() {
+        return Err(PackageError::NetworkNotFound(network_path.to_owned()));
+    }
+    let network = Network::from_file(network_path).map_err(|source| PackageError::Network {
+        path: network_path.to_owned(),
+        source,
+    })?;
+    let library = match library {
+        Some(path) if path.is_file() => path.to_owned(),
+        Some(path) => {
+            return Err(PackageError::LibraryNotFound {
+                searched: vec![path.to_owned()],
+            })
+        }
+        None => find_library()?,
+    };
+    let library_bytes = fs::read(&library).map_err(|source| PackageError::Read {
+        path: library.clone(),
+        source,
+    })?;
+    let bytes = fmu_bytes(&network, &library_bytes)?;
+    let write = |source| PackageError::Write {
+        path: out.to_owned(),
+        source,
+    };
+    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        fs::create_dir_all(parent).map_err(write)?;
+    }
+    fs::write(out, bytes).map_err(write)?;
+    Ok(Packed {
+        guid: plant_fmu::guid(&network.to_json()),
+        library,
+    })
+}
+
+/// The plant library: `$DHN_PLANT_LIBRARY` if set, else
+/// `libplant_fmu.so` next to the running executable (cargo puts both in
+/// `target/<profile>/`).
+pub fn find_library() -> Result<PathBuf, PackageError> {
+    let mut searched = Vec::new();
+    if let Some(path) = std::env::var_os(PLANT_LIBRARY_ENV) {
+        let path = PathBuf::from(path);
+        if path.is_file() {
+            return Ok(path);
+        }
+        searched.push(path);
+    }
+    if let Some(dir) = std::env::current_exe()
+        .ok()
+        .and_then(|exe| exe.parent().map(Path::to_owned))
+    {
+        let path = dir.join(PLANT_LIBRARY_FILE);
+        if path.is_file() {
+            return Ok(path);
+        }
+        searched.push(path);
+    }
+    Err(PackageError::LibraryNotFound { searched })
+}
+
+/// The FMU archive of `network` with the plant library `library` (its
+/// bytes), entries in this order: `modelDescription.xml`,
+/// `binaries/linux64/<id>.so`, `resources/network.json`.
+pub fn fmu_bytes(network: &Network, library: &[u8]) -> Result<Vec<u8>, PackageError> {
+    let json = network.to_json();
+    let xml = model_description(network, &json);
+    let file = SimpleFileOptions::default()
+        .compression_method(CompressionMethod::Deflated)
+        .last_modified_time(DateTime::default())
+        .unix_permissions(0o644);
+    let executable = file.unix_permissions(0o755);
+
+    let mut zip = ZipWriter::new(Cursor::new(Vec::new()));
+    let entries: [(String, SimpleFileOptions, &[u8]); 3] = [
+        ("modelDescription.xml".to_owned(), file, xml.as_bytes()),
+        (
+            format!("{PLATFORM_DIR}/{MODEL_IDENTIFIER}.so"),
+            executable,
+            library,
+        ),
+        (
+            format!("resources/{NETWORK_RESOURCE}"),
+            file,
+            json.as_bytes(),
+        ),
+    ];
+    for (name, options, bytes) in entries {
+        zip.start_file(name, options)?;
+        zip.write_all(bytes).map_err(zip::result::ZipError::Io)?;
+    }
+    Ok(zip.finish()?.into_inner())
+}

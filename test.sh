@@ -1,0 +1,23 @@
+#!/usr/bin/env bash
+# The whole test suite: builds the workspace, runs the Rust tests, packs the
+# plant FMU and runs the Python (fmpy) tests against it.
+# Self-sufficient: creates .venv with the Python test dependencies if needed.
+set -euo pipefail
+cd "$(dirname "$0")"
+
+VENV=.venv
+REQUIREMENTS=tests/python/requirements.txt
+
+if [[ ! -x "$VENV/bin/python" ]] || ! cmp -s "$REQUIREMENTS" "$VENV/requirements.txt"; then
+    python3 -m venv "$VENV"
+    "$VENV/bin/python" -m pip install --quiet --disable-pip-version-check -r "$REQUIREMENTS"
+    cp "$REQUIREMENTS" "$VENV/requirements.txt"
+fi
+
+cargo build --release --workspace
+cargo test --release --workspace
+
+FMU=target/fmu/dhn_plant.fmu
+target/release/dhn fmu --out "$FMU"
+
+DHN_FMU="$PWD/$FMU" "$VENV/bin/python" -m pytest tests/python -q "$@"
