@@ -1,3 +1,73 @@
-//! Controllers for the district heating network: the building NMPC, DecMPC
-//! and DMPC/ADMM (SPEC §3). Not yet implemented: see the issue tracker.
+//! Controllers of the district heating plant (SPEC §3).
+//!
+//! * [`Controller`] — what the co-simulation master drives: at every
+//!   sampling instant it hands over a [`Measurement`] (full state feedback,
+//!   SPEC §3) and applies the returned [`Decision`] over the next interval.
+//! * [`Profile`] — a known signal of time (ambient temperature, set-points,
+//!   schedules): controllers see them exactly over their horizon.
+//! * [`OpenLoop`] — scheduled set-points, no feedback.
+//!
+//! The building NMPC, DecMPC and DMPC/ADMM implement [`Controller`] too.
 #![forbid(unsafe_code)]
+
+mod open_loop;
+mod profile;
+
+pub use open_loop::OpenLoop;
+pub use profile::{Profile, ProfileError};
+
+/// What the controller measures at t_k (every temperature, SPEC §3).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Measurement {
+    /// t_k [s].
+    pub time_s: f64,
+    /// Every plant temperature in [`models::StateLayout`] order [K]: per
+    /// building F, S1, S2, b, S3, R; then the bypass; then the producer's
+    /// supply temperature lag.
+    pub temps_k: Vec<f64>,
+    /// Supply temperature delivered by the producer [K].
+    pub supply_temp_k: f64,
+    /// Producer flow [kg/s].
+    pub producer_flow_kg_s: f64,
+    /// User flow of every building [kg/s].
+    pub user_flows_kg_s: Vec<f64>,
+    /// Bypass flow [kg/s].
+    pub bypass_flow_kg_s: f64,
+}
+
+/// The moves applied over [t_k, t_k+1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Decision {
+    /// Requested supply temperature [K] (used in setpoint mode).
+    pub supply_temp_set_k: f64,
+    /// Requested producer flow [kg/s] (used in setpoint mode).
+    pub producer_flow_set_kg_s: f64,
+    /// Valve flow request of every building [kg/s].
+    pub flow_requests_kg_s: Vec<f64>,
+    /// Diagnostics, one per name of [`Controller::diagnostic_names`].
+    pub diagnostics: Vec<f64>,
+}
+
+/// Why a controller could not decide.
+#[derive(Debug, thiserror::Error)]
+pub enum ControllerError {
+    /// The measurement does not fit the controller's network.
+    #[error("measurement: {0}")]
+    Measurement(String),
+    /// A profile could not be evaluated.
+    #[error(transparent)]
+    Profile(#[from] ProfileError),
+}
+
+/// A controller the co-simulation master can drive.
+pub trait Controller {
+    /// A short name for logs and summaries.
+    fn name(&self) -> &str;
+
+    /// Names of the diagnostics this controller reports with each decision
+    /// (written as `ctrl.<name>` columns); fixed for the whole run.
+    fn diagnostic_names(&self) -> Vec<String>;
+
+    /// The moves for [t_k, t_k+1) given the measurement at t_k.
+    fn decide(&mut self, measurement: &Measurement) -> Result<Decision, ControllerError>;
+}
