@@ -12,11 +12,11 @@ mod common;
 use std::ffi::CString;
 use std::ptr::{null, null_mut};
 
-use common::{default_starts, state_vrs, try_instantiate, Fmu, Inst};
+use common::{assert_logged, default_starts, state_vrs, try_instantiate, Fmu, Inst};
 use models::{Inputs, Plant, Stepper};
 use plant_fmu::ffi::{
     fmi2CoSimulation, fmi2EventInfo, fmi2FMUstate, fmi2LastSuccessfulTime, fmi2ModelExchange,
-    fmi2Status::{self, fmi2Error, fmi2OK, fmi2Warning},
+    fmi2Status::{fmi2Error, fmi2OK, fmi2Warning},
     fmi2Terminated,
 };
 use plant_fmu::*;
@@ -36,18 +36,6 @@ fn inputs() -> Inputs {
         supply_temp_set_k: 343.15,
         producer_flow_set_kg_s: 12.0,
         flow_requests_kg_s: vec![3.0, 4.0, 6.0],
-    }
-}
-
-fn assert_logged(inst: &Inst, status: fmi2Status, needles: &[&str]) {
-    let entry = inst.last_entry().expect("a message was logged");
-    assert_eq!(entry.status, status as i32, "{entry:?}");
-    for n in needles {
-        assert!(
-            entry.message.contains(n),
-            "{n:?} not in {:?}",
-            entry.message
-        );
     }
 }
 

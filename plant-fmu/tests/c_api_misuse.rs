@@ -13,25 +13,13 @@ mod common;
 use std::ffi::{c_char, CString};
 use std::ptr::{null, null_mut};
 
-use common::{try_instantiate, Fmu, Inst};
+use common::{assert_logged, try_instantiate, Fmu, Inst};
 use plant_fmu::ffi::{
     fmi2CoSimulation, fmi2LastSuccessfulTime, fmi2ModelExchange,
-    fmi2Status::{self, fmi2Discard, fmi2Error, fmi2OK, fmi2Warning},
+    fmi2Status::{fmi2Discard, fmi2Error, fmi2OK, fmi2Warning},
     fmi2Terminated,
 };
 use plant_fmu::*;
-
-fn assert_logged(inst: &Inst, status: fmi2Status, needles: &[&str]) {
-    let entry = inst.last_entry().expect("a message was logged");
-    assert_eq!(entry.status, status as i32, "{entry:?}");
-    for n in needles {
-        assert!(
-            entry.message.contains(n),
-            "{n:?} not in {:?}",
-            entry.message
-        );
-    }
-}
 
 #[test]
 fn do_step_checks_the_communication_point_and_step_size() {

@@ -305,3 +305,17 @@ pub fn default_starts(fmu: &Fmu) -> Vec<f64> {
         })
         .collect()
 }
+
+/// Asserts that the last message logged by `inst` has `status` and
+/// contains every needle.
+pub fn assert_logged(inst: &Inst, status: fmi2Status, needles: &[&str]) {
+    let entry = inst.last_entry().expect("a message was logged");
+    assert_eq!(entry.status, status as i32, "{entry:?}");
+    for n in needles {
+        assert!(
+            entry.message.contains(n),
+            "{n:?} not in {:?}",
+            entry.message
+        );
+    }
+}
