@@ -2,12 +2,33 @@
 //! (Higham, "The scaling and squaring method for the matrix exponential
 //! revisited", SIAM J. Matrix Anal. Appl. 26(4), 2005, Algorithm 2.3).
 //!
+//! With A scaled to A_s = A t / 2^s, the degree-m diagonal Padé approximant
+//! is r_m(A_s) = (V − U)⁻¹ (V + U), where
+//!
+//! ```text
+//! U = A_s Σ_k b_(2k+1) A_s^(2k),   V = Σ_k b_(2k) A_s^(2k),
+//! exp(A t) ≈ r_m(A_s)^(2^s)        (s squarings).
+//! ```
+//!
 //! The degree m ∈ {3, 5, 7, 9, 13} and the scaling 2^s are chosen from the
-//! exact 1-norm of the matrix so that the backward error is below the unit
-//! round-off; the products reuse preallocated buffers (this runs once per
-//! plant step with new inputs, so it is the plant's hot path).
+//! exact 1-norm of A t so that the backward error is below the unit
+//! round-off (Higham's θ_m, Table 2.3).
+//!
+//! **Structure.** If a symmetric permutation P makes P A Pᵀ block lower
+//! triangular ([`crate::structure`]), every quantity above is a polynomial
+//! in P A Pᵀ or the inverse of one, so it is block lower triangular with
+//! the same blocks: exp(A t) = Pᵀ exp(P A Pᵀ t) P. When all diagonal blocks
+//! are small (the plant in setpoint mode: a feed-forward chain of pipes
+//! whose only cycles are exchanger ↔ building pairs), the products are
+//! done within the structure (≈ n³/6 multiply-adds instead of n³, and
+//! exact zeros of the sparse A skipped) and (V − U)⁻¹ (V + U) by block
+//! forward substitution. The degree and scaling are the same as on the
+//! dense path, so is the accuracy. Otherwise (the reactive producer closes
+//! a loop through the whole network) the dense path is used.
 
 use nalgebra::DMatrix;
+
+use crate::structure::BlockStructure;
 
 /// θ_m: largest 1-norm for which the degree-m Padé approximant is accurate
 /// to double precision (Higham 2005, Table 2.3).
@@ -71,14 +92,11 @@ fn one_norm(a: &DMatrix<f64>) -> f64 {
         .fold(0.0, f64::max)
 }
 
-/// exp(a · t). Returns `None` if the Padé denominator is singular (which
-/// cannot happen for finite input within the θ bounds).
-pub(crate) fn expm(a: &DMatrix<f64>, t: f64) -> Option<DMatrix<f64>> {
-    let n = a.nrows();
-    let mut scaled = a * t;
-    let norm = one_norm(&scaled);
-    let (m, squarings) = match THETA.iter().find(|(_, theta)| norm <= *theta) {
-        Some(&(m, _)) => (m, 0),
+/// Degree m and squarings s for a matrix of 1-norm `norm`; `None` for a
+/// non-finite norm.
+fn degree_and_squarings(norm: f64) -> Option<(usize, i32)> {
+    match THETA.iter().find(|(_, theta)| norm <= *theta) {
+        Some(&(m, _)) => Some((m, 0)),
         None => {
             let theta13 = THETA[4].1;
             let s = (norm / theta13).log2().ceil().max(0.0);
@@ -86,9 +104,59 @@ pub(crate) fn expm(a: &DMatrix<f64>, t: f64) -> Option<DMatrix<f64>> {
             if !s.is_finite() || s > 1000.0 {
                 return None;
             }
-            (13, s as i32)
+            Some((13, s as i32))
         }
-    };
+    }
+}
+
+/// exp(a · t), through the block triangular structure of `a` when its
+/// diagonal blocks are small, densely otherwise. Returns `None` if the Padé
+/// denominator is singular (which cannot happen for finite input within
+/// the θ bounds).
+#[cfg(test)]
+pub(crate) fn expm(a: &DMatrix<f64>, t: f64) -> Option<DMatrix<f64>> {
+    StructureCache::default().expm(a, t)
+}
+
+/// The block structure of the last matrix exponentiated, kept while the
+/// sparsity pattern stays the same (finding it costs about as much as a
+/// few structured products; the plant's pattern rarely changes).
+#[derive(Debug, Clone, Default)]
+pub(crate) struct StructureCache {
+    /// A_ij ≠ 0, column-major.
+    pattern: Vec<bool>,
+    structure: Option<BlockStructure>,
+}
+
+impl StructureCache {
+    /// exp(a · t), through the block triangular structure of `a` when its
+    /// diagonal blocks are small, densely otherwise. Returns `None` if the
+    /// Padé denominator is singular (which cannot happen for finite input
+    /// within the θ bounds).
+    pub(crate) fn expm(&mut self, a: &DMatrix<f64>, t: f64) -> Option<DMatrix<f64>> {
+        let same = self.pattern.len() == a.len()
+            && self
+                .pattern
+                .iter()
+                .zip(a.iter())
+                .all(|(p, v)| *p == (*v != 0.0));
+        if !same {
+            self.pattern.clear();
+            self.pattern.extend(a.iter().map(|v| *v != 0.0));
+            self.structure = BlockStructure::triangular(a);
+        }
+        match &self.structure {
+            Some(structure) => expm_structured(a, t, structure),
+            None => expm_dense(a, t),
+        }
+    }
+}
+
+/// exp(a · t) with dense products and an LU solve.
+pub(crate) fn expm_dense(a: &DMatrix<f64>, t: f64) -> Option<DMatrix<f64>> {
+    let n = a.nrows();
+    let mut scaled = a * t;
+    let (m, squarings) = degree_and_squarings(one_norm(&scaled))?;
     if squarings > 0 {
         scaled *= 0.5f64.powi(squarings);
     }
@@ -146,6 +214,99 @@ pub(crate) fn expm(a: &DMatrix<f64>, t: f64) -> Option<DMatrix<f64>> {
     Some(r)
 }
 
+/// exp(a · t) computed in the permuted order `structure`, in which `a` is
+/// block lower triangular (same degree, scaling and formulas as
+/// [`expm_dense`]).
+pub(crate) fn expm_structured(
+    a: &DMatrix<f64>,
+    t: f64,
+    structure: &BlockStructure,
+) -> Option<DMatrix<f64>> {
+    let n = a.nrows();
+    let s = structure;
+    let st = s.stride();
+    let mut scaled = s.permute(a, t);
+    let mut column_sums = vec![0.0; n];
+    for row in scaled.chunks_exact(st.max(1)) {
+        for (sum, v) in column_sums.iter_mut().zip(row) {
+            *sum += v.abs();
+        }
+    }
+    let norm = column_sums.iter().copied().fold(0.0, f64::max);
+    let (m, squarings) = degree_and_squarings(norm)?;
+    if squarings > 0 {
+        let factor = 0.5f64.powi(squarings);
+        scaled.iter_mut().for_each(|v| *v *= factor);
+    }
+    let b = coefficients(m);
+    let zeros = || s.zeros();
+    let mut a2 = zeros();
+    s.mul(&scaled, &scaled, &mut a2);
+    // u_inner: U = A u_inner; v: V.
+    let (u_inner, mut v) = if m == 13 {
+        let mut a4 = zeros();
+        s.mul(&a2, &a2, &mut a4);
+        let mut a6 = zeros();
+        s.mul(&a4, &a2, &mut a6);
+        let mut low_u = zeros();
+        let mut low_v = zeros();
+        let mut high_u = zeros();
+        let mut high_v = zeros();
+        for i in 0..n * st {
+            let (p2, p4, p6) = (a2[i], a4[i], a6[i]);
+            high_u[i] = b[13] * p6 + b[11] * p4 + b[9] * p2;
+            high_v[i] = b[12] * p6 + b[10] * p4 + b[8] * p2;
+            low_u[i] = b[7] * p6 + b[5] * p4 + b[3] * p2;
+            low_v[i] = b[6] * p6 + b[4] * p4 + b[2] * p2;
+        }
+        for i in 0..n {
+            low_u[i * st + i] += b[1];
+            low_v[i * st + i] += b[0];
+        }
+        s.mul_add(&a6, &high_u, &mut low_u);
+        s.mul_add(&a6, &high_v, &mut low_v);
+        (low_u, low_v)
+    } else {
+        // Σ over the powers A^0, A^2, …, A^(m−1).
+        let mut u_inner = zeros();
+        let mut v = zeros();
+        for i in 0..n {
+            u_inner[i * st + i] = b[1];
+            v[i * st + i] = b[0];
+        }
+        let mut power = a2.clone();
+        let mut next = zeros();
+        for k in 1..m.div_ceil(2) {
+            if k > 1 {
+                s.mul(&power, &a2, &mut next);
+                std::mem::swap(&mut power, &mut next);
+            }
+            for ((u, v), p) in u_inner.iter_mut().zip(v.iter_mut()).zip(&power) {
+                *u += b[2 * k + 1] * p;
+                *v += b[2 * k] * p;
+            }
+        }
+        (u_inner, v)
+    };
+    // r = V + U, v ← V − U (the denominator).
+    let mut r = zeros();
+    s.mul(&scaled, &u_inner, &mut r);
+    for (vi, ri) in v.iter_mut().zip(r.iter_mut()) {
+        let (vv, uu) = (*vi, *ri);
+        *vi = vv - uu;
+        *ri = vv + uu;
+    }
+    if !s.solve(&v, &mut r) {
+        return None;
+    }
+    let mut buffer = u_inner;
+    for _ in 0..squarings {
+        s.mul(&r, &r, &mut buffer);
+        std::mem::swap(&mut r, &mut buffer);
+    }
+    Some(s.unpermute(&r))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -183,6 +344,128 @@ mod tests {
             let e = expm(&a, t).expect("finite");
             let err = (&e - &exact).abs().max();
             assert!(err < 1e-10, "t = {t}: {err}");
+        }
+    }
+
+    /// |s − d| ≤ tol · max(max |d(:, j)|, floor) in every column j.
+    fn assert_columnwise_close(
+        s: &DMatrix<f64>,
+        d: &DMatrix<f64>,
+        tol: f64,
+        floor: f64,
+        what: &str,
+    ) {
+        for (j, (cs, cd)) in s.column_iter().zip(d.column_iter()).enumerate() {
+            let scale = cd.amax().max(floor).max(f64::MIN_POSITIVE);
+            let err = (cs - cd).amax();
+            assert!(
+                err <= tol * scale,
+                "{what}, column {j}: {err} vs scale {scale}"
+            );
+        }
+    }
+
+    fn paper_generator(mode: crate::ProducerMode, first_request: f64) -> DMatrix<f64> {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/networks/paper-3.json"
+        );
+        let network = crate::Network::from_file(path.as_ref()).expect("paper-3.json loads");
+        let mut plant = crate::Plant::new(network).expect("valid network");
+        plant.set_mode(mode);
+        let inputs = crate::Inputs {
+            ambient_temp_k: 268.15,
+            supply_temp_set_k: 343.15,
+            producer_flow_set_kg_s: 15.0,
+            flow_requests_kg_s: vec![first_request, 5.0, 3.0],
+        };
+        let flows = plant.flows(&inputs);
+        crate::step::generator(&plant, crate::Saturation::Free, &inputs, &flows)
+    }
+
+    #[test]
+    fn structured_equals_dense_on_the_benchmark_generator() {
+        let z = paper_generator(crate::ProducerMode::Setpoint, 4.0);
+        let structure = BlockStructure::triangular(&z).expect("setpoint mode is triangular");
+        // Exchanger ↔ building pairs, everything else on its own.
+        let mut sizes: Vec<usize> = structure.block_sizes().collect();
+        sizes.sort_unstable();
+        assert_eq!(sizes.iter().filter(|&&b| b == 2).count(), 3);
+        assert_eq!(sizes.last(), Some(&2));
+        for t in [1e-3, 1.0, 7.5, 60.0, 900.0, 3600.0, 86_400.0] {
+            let s = expm_structured(&z, t, &structure).expect("finite");
+            let d = expm_dense(&z, t).expect("finite");
+            // Φ's entries are fractions of at most 1 (a decayed column is
+            // compared at that scale); γ's are temperatures.
+            assert_columnwise_close(&s, &d, 1e-12, 1.0, &format!("t = {t}"));
+            assert_eq!(expm(&z, t), Some(s));
+        }
+    }
+
+    #[test]
+    fn reactive_benchmark_generator_stays_dense() {
+        let z = paper_generator(crate::ProducerMode::Reactive, 4.0);
+        assert_eq!(BlockStructure::triangular(&z), None);
+        assert_eq!(expm(&z, 900.0), expm_dense(&z, 900.0));
+    }
+
+    /// A small deterministic generator of uniform numbers in [−1, 1).
+    struct Lcg(u64);
+
+    impl Lcg {
+        fn next(&mut self) -> f64 {
+            self.0 = self
+                .0
+                .wrapping_mul(6_364_136_223_846_793_005)
+                .wrapping_add(1_442_695_040_888_963_407);
+            (self.0 >> 11) as f64 / (1u64 << 52) as f64 - 1.0
+        }
+
+        fn below(&mut self, n: usize) -> usize {
+            (((self.next() + 1.0) * 0.5 * n as f64) as usize).min(n - 1)
+        }
+    }
+
+    #[test]
+    fn structured_equals_dense_on_permuted_random_block_triangular_matrices() {
+        let mut rng = Lcg(42);
+        for case in 0..40 {
+            // Random blocks of 1..=4 states, dense below the diagonal blocks
+            // with some exact zeros, then a random symmetric permutation.
+            let mut bounds = vec![0];
+            while *bounds.last().unwrap_or(&0) < 12 + case % 9 {
+                let last = *bounds.last().unwrap_or(&0);
+                bounds.push(last + 1 + rng.below(4));
+            }
+            let n = *bounds.last().unwrap_or(&0);
+            let block = |i: usize| bounds.iter().rposition(|&b| b <= i).unwrap_or(0);
+            let mut lower = DMatrix::<f64>::zeros(n, n);
+            for i in 0..n {
+                for j in 0..n {
+                    let diagonal_block = block(i) == block(j);
+                    if block(j) <= block(i) && (diagonal_block || rng.next() > -0.4) {
+                        // Stiff: diagonal rates spread over decades.
+                        lower[(i, j)] = if i == j {
+                            -(10f64).powf(2.0 * rng.next() - 1.0)
+                        } else {
+                            0.3 * rng.next()
+                        };
+                    }
+                }
+            }
+            let mut perm: Vec<usize> = (0..n).collect();
+            for i in (1..n).rev() {
+                perm.swap(i, rng.below(i + 1));
+            }
+            let a = DMatrix::from_fn(n, n, |i, j| lower[(perm[i], perm[j])]);
+            let structure = BlockStructure::triangular(&a).expect("blocks of ≤ 4");
+            assert!(structure.largest_block() <= 4);
+            // Short times exercise the lower Padé degrees.
+            for t in [1e-3, 0.05, 0.5, 2.0, 30.0, 900.0] {
+                let s = expm_structured(&a, t, &structure).expect("finite");
+                let d = expm_dense(&a, t).expect("finite");
+                assert_columnwise_close(&s, &d, 1e-12, 0.0, &format!("case {case}, t = {t}"));
+            }
         }
     }
 

@@ -20,6 +20,7 @@ pub mod hydraulics;
 mod network;
 mod plant;
 mod step;
+mod structure;
 pub mod thermal;
 
 pub use error::ModelError;
@@ -28,6 +29,8 @@ pub use network::{
     celsius_to_kelvin, kelvin_to_celsius, Building, BuildingPipes, Network, Pipe, Producer,
     ProducerMode, ReactiveProducer, Water, CELSIUS_OFFSET_K,
 };
-pub use plant::{BuildingCoefficients, Inputs, Plant, Quantities, Saturation};
+pub use plant::{
+    BuildingCoefficients, BuildingFlows, Inputs, Plant, Quantities, Saturation, SegmentTemps,
+};
 pub use step::{StepReport, Stepper};
 pub use thermal::{Segment, StateLayout};

@@ -3,7 +3,7 @@
 
 use crate::error::ModelError;
 use crate::hydraulics::{allocate, max_user_flows_kg_s, reactive_producer_flow_kg_s, Flows};
-use crate::network::{Network, ProducerMode};
+use crate::network::{Building, Network, Pipe, ProducerMode, Water};
 use crate::thermal::{Inflow, Segment, StateLayout, ThermalMass, Volume};
 
 /// What the plant receives from outside, held over a step.
@@ -80,6 +80,127 @@ pub struct BuildingCoefficients {
     pub ret: Volume,
 }
 
+/// The six temperatures of a building [K].
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SegmentTemps {
+    /// Supply main segment F.
+    pub supply_k: f64,
+    /// Hot service pipe S1.
+    pub service_supply_k: f64,
+    /// Heat exchanger S2.
+    pub exchanger_k: f64,
+    /// The building b.
+    pub building_k: f64,
+    /// Cold service pipe S3.
+    pub service_return_k: f64,
+    /// Return main segment R.
+    pub return_k: f64,
+}
+
+impl SegmentTemps {
+    /// The temperatures in [`Segment::ALL`] order.
+    pub fn as_array(&self) -> [f64; 6] {
+        [
+            self.supply_k,
+            self.service_supply_k,
+            self.exchanger_k,
+            self.building_k,
+            self.service_return_k,
+            self.return_k,
+        ]
+    }
+}
+
+/// The flows a building's heat balances see [kg/s]; in the plant they
+/// satisfy the mass balances, in a distributed controller's subproblem the
+/// coupling copies are independent variables.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct BuildingFlows {
+    /// Flow through the supply segment F (its outflow).
+    pub supply_kg_s: f64,
+    /// User flow through S1, S2, S3.
+    pub user_kg_s: f64,
+    /// Flow out of the return segment R.
+    pub return_kg_s: f64,
+    /// The stream entering F (from the predecessor or the producer).
+    pub inlet: Inflow,
+    /// The return stream entering R from the successor (or the bypass).
+    pub next: Inflow,
+}
+
+impl BuildingCoefficients {
+    /// The coefficients of `building` with water `water`.
+    pub fn new(water: &Water, building: &Building) -> Self {
+        let volume = |pipe: &Pipe| Volume::of_pipe(water, pipe);
+        BuildingCoefficients {
+            supply: volume(&building.pipes.supply),
+            service_supply: volume(&building.pipes.service_supply),
+            exchanger: volume(&building.pipes.exchanger),
+            mass: ThermalMass {
+                heat_capacity_j_k: building.heat_capacity_j_k,
+                envelope_conductance_w_k: building.envelope_conductance_w_k(),
+            },
+            service_return: volume(&building.pipes.service_return),
+            ret: volume(&building.pipes.ret),
+        }
+    }
+
+    /// dT/dt of the building's six states (SPEC §1.3): the one wiring of a
+    /// building's heat balances, shared by the plant and the prediction
+    /// models of the controllers.
+    pub fn rates(
+        &self,
+        specific_heat_j_kg_k: f64,
+        t: &SegmentTemps,
+        m: &BuildingFlows,
+        ambient_k: f64,
+    ) -> SegmentTemps {
+        let cp = specific_heat_j_kg_k;
+        let user = |temp_k: f64| Inflow {
+            mass_flow_kg_s: m.user_kg_s,
+            temp_k,
+        };
+        SegmentTemps {
+            supply_k: self
+                .supply
+                .rate(cp, &[m.inlet], m.supply_kg_s, t.supply_k, ambient_k),
+            service_supply_k: self.service_supply.rate(
+                cp,
+                &[user(t.supply_k)],
+                m.user_kg_s,
+                t.service_supply_k,
+                ambient_k,
+            ),
+            exchanger_k: self.exchanger.rate(
+                cp,
+                &[user(t.service_supply_k)],
+                m.user_kg_s,
+                t.exchanger_k,
+                t.building_k,
+            ),
+            building_k: self.mass.rate(
+                self.exchanger.exchange_w(t.exchanger_k, t.building_k),
+                t.building_k,
+                ambient_k,
+            ),
+            service_return_k: self.service_return.rate(
+                cp,
+                &[user(t.exchanger_k)],
+                m.user_kg_s,
+                t.service_return_k,
+                ambient_k,
+            ),
+            return_k: self.ret.rate(
+                cp,
+                &[user(t.service_return_k), m.next],
+                m.return_kg_s,
+                t.return_k,
+                ambient_k,
+            ),
+        }
+    }
+}
+
 /// Derived quantities of one plant state (SPEC §1.6).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Quantities {
@@ -113,31 +234,15 @@ impl Plant {
     /// producer mode.
     pub fn new(network: Network) -> Result<Self, ModelError> {
         network.validate()?;
-        let cp = network.water.specific_heat_j_kg_k;
-        let rho = network.water.density_kg_m3;
-        let volume = |pipe: &crate::network::Pipe| Volume {
-            heat_capacity_j_k: rho * cp * pipe.volume_m3(),
-            conductance_w_k: pipe.conductance_w_k(),
-        };
         let coefficients = network
             .buildings
             .iter()
-            .map(|b| BuildingCoefficients {
-                supply: volume(&b.pipes.supply),
-                service_supply: volume(&b.pipes.service_supply),
-                exchanger: volume(&b.pipes.exchanger),
-                mass: ThermalMass {
-                    heat_capacity_j_k: b.heat_capacity_j_k,
-                    envelope_conductance_w_k: b.envelope_conductance_w_k(),
-                },
-                service_return: volume(&b.pipes.service_return),
-                ret: volume(&b.pipes.ret),
-            })
+            .map(|b| BuildingCoefficients::new(&network.water, b))
             .collect();
         Ok(Plant {
             mode: network.producer.mode,
             layout: StateLayout::new(network.building_count()),
-            bypass: volume(&network.bypass),
+            bypass: Volume::of_pipe(&network.water, &network.bypass),
             max_user_kg_s: max_user_flows_kg_s(&network),
             coefficients,
             network,
@@ -286,41 +391,31 @@ impl Plant {
 
         let mut inlet_k = self.supply_temp_k(x, inputs);
         for i in 0..n {
-            let c = &self.coefficients[i];
-            let (m_f, m_u, m_r) = (
-                flows.supply_kg_s[i],
-                flows.user_kg_s[i],
-                flows.return_kg_s[i],
-            );
-            let (tf, ts1, ts2, tb, ts3, tr) = (
-                t(i, Segment::F),
-                t(i, Segment::S1),
-                t(i, Segment::S2),
-                t(i, Segment::Building),
-                t(i, Segment::S3),
-                t(i, Segment::R),
-            );
             let (m_next, t_next) = if i + 1 < n {
                 (flows.return_kg_s[i + 1], t(i + 1, Segment::R))
             } else {
                 (flows.bypass_kg_s, x[l.bypass()])
             };
-            let exchanged_w = c.exchanger.exchange_w(ts2, tb);
-            dx[l.at(i, Segment::F)] = c.supply.rate(cp, &[inflow(m_f, inlet_k)], m_f, tf, amb);
-            dx[l.at(i, Segment::S1)] = c.service_supply.rate(cp, &[inflow(m_u, tf)], m_u, ts1, amb);
-            dx[l.at(i, Segment::S2)] = c.exchanger.rate(cp, &[inflow(m_u, ts1)], m_u, ts2, tb);
-            dx[l.at(i, Segment::Building)] = c.mass.rate(exchanged_w, tb, amb);
-            dx[l.at(i, Segment::S3)] =
-                c.service_return
-                    .rate(cp, &[inflow(m_u, ts2)], m_u, ts3, amb);
-            dx[l.at(i, Segment::R)] = c.ret.rate(
-                cp,
-                &[inflow(m_u, ts3), inflow(m_next, t_next)],
-                m_r,
-                tr,
-                amb,
-            );
-            inlet_k = tf;
+            let temps = SegmentTemps {
+                supply_k: t(i, Segment::F),
+                service_supply_k: t(i, Segment::S1),
+                exchanger_k: t(i, Segment::S2),
+                building_k: t(i, Segment::Building),
+                service_return_k: t(i, Segment::S3),
+                return_k: t(i, Segment::R),
+            };
+            let flows_i = BuildingFlows {
+                supply_kg_s: flows.supply_kg_s[i],
+                user_kg_s: flows.user_kg_s[i],
+                return_kg_s: flows.return_kg_s[i],
+                inlet: inflow(flows.supply_kg_s[i], inlet_k),
+                next: inflow(m_next, t_next),
+            };
+            let rates = self.coefficients[i].rates(cp, &temps, &flows_i, amb);
+            for (seg, rate) in Segment::ALL.iter().zip(rates.as_array()) {
+                dx[l.at(i, *seg)] = rate;
+            }
+            inlet_k = temps.supply_k;
         }
         let m_b = flows.bypass_kg_s;
         let last_f = t(n - 1, Segment::F);

@@ -10,7 +10,9 @@
 //! ```
 //!
 //! computed by scaling and squaring with a Padé approximant ([`crate::expm`]), stable
-//! for any stiffness. A and b are read off the one assembly of the heat
+//! for any stiffness. In setpoint mode the generator is block lower
+//! triangular after a permutation (the only cycles are exchanger ↔
+//! building pairs), which the exponential exploits ([`crate::structure`]). A and b are read off the one assembly of the heat
 //! balances ([`Plant::derivatives_in`]) by evaluating it at the unit vectors,
 //! so no equation is written twice. When the reactive producer's command
 //! crosses a limit within the step, the crossing time is located by
@@ -21,7 +23,7 @@
 use nalgebra::DMatrix;
 
 use crate::error::ModelError;
-use crate::expm::expm;
+use crate::expm::StructureCache;
 use crate::hydraulics::Flows;
 use crate::plant::{Inputs, Plant, Saturation};
 
@@ -52,6 +54,8 @@ struct Propagator {
 #[derive(Debug, Clone, Default)]
 pub struct Stepper {
     cache: Vec<Propagator>,
+    /// Block triangular structure of the last generator exponentiated.
+    structure: StructureCache,
 }
 
 impl Stepper {
@@ -118,13 +122,13 @@ impl Stepper {
             let (mut lo, mut hi) = (0.0, left_s);
             while hi - lo > CROSSING_RESOLUTION_S * left_s.max(1.0) {
                 let mid = 0.5 * (lo + hi);
-                if inside(&exact(&generator, &state, mid)?) {
+                if inside(&exact(&mut self.structure, &generator, &state, mid)?) {
                     lo = mid;
                 } else {
                     hi = mid;
                 }
             }
-            state = exact(&generator, &state, hi)?;
+            state = exact(&mut self.structure, &generator, &state, hi)?;
             left_s -= hi;
             report.crossings += 1;
             regime = if regime == Saturation::Free {
@@ -165,7 +169,7 @@ impl Stepper {
                 self.cache.push(Propagator {
                     generator: generator.clone(),
                     dt_bits,
-                    exponential: exponential(generator, dt_s)?,
+                    exponential: exponential(&mut self.structure, generator, dt_s)?,
                 });
                 self.cache.len() - 1
             }
@@ -176,7 +180,12 @@ impl Stepper {
 
 /// The augmented generator [[A, b], [0, 0]] of the affine dynamics in
 /// `regime`, read off the plant's derivative assembly.
-fn generator(plant: &Plant, regime: Saturation, inputs: &Inputs, flows: &Flows) -> DMatrix<f64> {
+pub(crate) fn generator(
+    plant: &Plant,
+    regime: Saturation,
+    inputs: &Inputs,
+    flows: &Flows,
+) -> DMatrix<f64> {
     let n = plant.layout().len();
     let mut z = DMatrix::zeros(n + 1, n + 1);
     let mut probe = vec![0.0; n];
@@ -198,16 +207,27 @@ fn generator(plant: &Plant, regime: Saturation, inputs: &Inputs, flows: &Flows) 
 }
 
 /// x(t) = Φ x0 + γ without the cache (used while locating crossings).
-fn exact(generator: &DMatrix<f64>, x0: &[f64], t_s: f64) -> Result<Vec<f64>, ModelError> {
-    Ok(apply(&exponential(generator, t_s)?, x0))
+fn exact(
+    structure: &mut StructureCache,
+    generator: &DMatrix<f64>,
+    x0: &[f64],
+    t_s: f64,
+) -> Result<Vec<f64>, ModelError> {
+    Ok(apply(&exponential(structure, generator, t_s)?, x0))
 }
 
-fn exponential(generator: &DMatrix<f64>, t_s: f64) -> Result<DMatrix<f64>, ModelError> {
-    expm(generator, t_s).ok_or_else(|| ModelError::BadInput {
-        name: "plant dynamics".to_owned(),
-        value: "non-finite".to_owned(),
-        expected: "finite coefficients and inputs".to_owned(),
-    })
+fn exponential(
+    structure: &mut StructureCache,
+    generator: &DMatrix<f64>,
+    t_s: f64,
+) -> Result<DMatrix<f64>, ModelError> {
+    structure
+        .expm(generator, t_s)
+        .ok_or_else(|| ModelError::BadInput {
+            name: "plant dynamics".to_owned(),
+            value: "non-finite".to_owned(),
+            expected: "finite coefficients and inputs".to_owned(),
+        })
 }
 
 fn apply(exponential: &DMatrix<f64>, x0: &[f64]) -> Vec<f64> {

@@ -29,6 +29,14 @@ pub struct Inflow {
 }
 
 impl Volume {
+    /// The volume of a pipe: C = ρ c_p V, G = h A.
+    pub fn of_pipe(water: &crate::Water, pipe: &crate::Pipe) -> Self {
+        Volume {
+            heat_capacity_j_k: water.density_kg_m3 * water.specific_heat_j_kg_k * pipe.volume_m3(),
+            conductance_w_k: pipe.conductance_w_k(),
+        }
+    }
+
     /// dT/dt [K/s] of the volume at temperature `temp_k` with the given
     /// inflows, total outflow `outflow_kg_s`, and surroundings at `env_k`.
     pub fn rate(
