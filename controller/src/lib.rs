@@ -10,9 +10,14 @@
 //! The building NMPC, DecMPC and DMPC/ADMM implement [`Controller`] too.
 #![forbid(unsafe_code)]
 
+mod building;
+mod decmpc;
+pub mod nmpc;
 mod open_loop;
 mod profile;
 
+pub use building::{termination_code, BuildingInstance, BuildingSolution, DecMpcTuning};
+pub use decmpc::DecMpc;
 pub use open_loop::OpenLoop;
 pub use profile::{Profile, ProfileError};
 

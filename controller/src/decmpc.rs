@@ -1,0 +1,165 @@
+//! DecMPC (SPEC §3.2): every building solves its own NMPC alone, with its
+//! measured supply temperature held over the horizon; no communication.
+//! The producer runs in reactive mode inside the plant, so the producer
+//! set-points of the decision are passed through unchanged.
+
+use models::{Network, Segment, StateLayout};
+
+use crate::building::{termination_code, BuildingInstance, DecMpcTuning};
+use crate::nmpc::{Sqp, Termination};
+use crate::{Controller, ControllerError, Decision, Measurement, Profile};
+
+/// The decentralized controller.
+#[derive(Debug)]
+pub struct DecMpc {
+    network: Network,
+    layout: StateLayout,
+    sample_time_s: f64,
+    ambient_k: Profile,
+    setpoints_k: Vec<Profile>,
+    tuning: DecMpcTuning,
+    producer_set: (f64, f64),
+    solvers: Vec<Sqp>,
+    plans: Vec<Option<Vec<f64>>>,
+    instances: Vec<BuildingInstance>,
+}
+
+impl DecMpc {
+    /// A DecMPC for `network` sampled every `sample_time_s`, knowing the
+    /// ambient temperature and every building's set-point exactly [K];
+    /// `producer_set` = (supply temperature [K], flow [kg/s]) handed to the
+    /// plant unchanged.
+    pub fn new(
+        network: Network,
+        sample_time_s: f64,
+        ambient_k: Profile,
+        setpoints_k: Vec<Profile>,
+        tuning: DecMpcTuning,
+        producer_set: (f64, f64),
+    ) -> Result<Self, String> {
+        tuning.validate()?;
+        let n = network.building_count();
+        if setpoints_k.len() != n {
+            return Err(format!(
+                "{} set-point profiles for {n} buildings",
+                setpoints_k.len()
+            ));
+        }
+        Ok(DecMpc {
+            layout: StateLayout::new(n),
+            sample_time_s,
+            ambient_k,
+            setpoints_k,
+            tuning,
+            producer_set,
+            solvers: (0..n).map(|_| Sqp::new()).collect(),
+            plans: vec![None; n],
+            instances: Vec::new(),
+            network,
+        })
+    }
+
+    /// The problems solved at the last decision, one per building.
+    pub fn last_instances(&self) -> &[BuildingInstance] {
+        &self.instances
+    }
+
+    /// The previous plan shifted by one step (last entry repeated).
+    fn shifted(&self, plan: &[f64]) -> Vec<f64> {
+        let k = self.tuning.horizon_steps;
+        let (states, inputs) = plan.split_at(4 * k);
+        let mut z = Vec::with_capacity(plan.len());
+        z.extend_from_slice(&states[4..]);
+        z.extend_from_slice(&states[4 * (k - 1)..]);
+        z.extend_from_slice(&inputs[1..]);
+        z.push(inputs[k - 1]);
+        z
+    }
+}
+
+impl Controller for DecMpc {
+    fn name(&self) -> &str {
+        "decmpc"
+    }
+
+    fn diagnostic_names(&self) -> Vec<String> {
+        let mut names = Vec::new();
+        for b in &self.network.buildings {
+            for what in ["status", "iterations", "fallback", "cost"] {
+                names.push(format!("{}.{what}", b.name));
+            }
+        }
+        names
+    }
+
+    fn decide(&mut self, m: &Measurement) -> Result<Decision, ControllerError> {
+        if m.temps_k.len() != self.layout.len() {
+            return Err(ControllerError::Measurement(format!(
+                "{} temperatures measured, expected {}",
+                m.temps_k.len(),
+                self.layout.len()
+            )));
+        }
+        let k = self.tuning.horizon_steps;
+        let t0 = m.time_s;
+        let at = |j: usize| t0 + j as f64 * self.sample_time_s;
+        let ambient: Vec<f64> = (0..=k).map(|j| self.ambient_k.value_at(at(j))).collect();
+        let mut requests = Vec::with_capacity(self.layout.buildings());
+        let mut diagnostics = Vec::new();
+        self.instances.clear();
+        for i in 0..self.layout.buildings() {
+            let t = |s: Segment| m.temps_k[self.layout.at(i, s)];
+            let instance = BuildingInstance {
+                water: self.network.water,
+                building: self.network.buildings[i].clone(),
+                sample_time_s: self.sample_time_s,
+                measured_k: [
+                    t(Segment::S1),
+                    t(Segment::S2),
+                    t(Segment::Building),
+                    t(Segment::S3),
+                ],
+                supply_temp_k: t(Segment::F),
+                ambient_k: ambient.clone(),
+                setpoint_k: (1..=k)
+                    .map(|j| self.setpoints_k[i].value_at(at(j)))
+                    .collect(),
+                tuning: self.tuning,
+                initial_guess: self.plans[i].as_deref().map(|p| self.shifted(p)),
+            };
+            let solved = instance
+                .solve(&mut self.solvers[i])
+                .map_err(ControllerError::Measurement)?;
+            let converged = solved.sqp.termination == Termination::Converged;
+            // A non-converged solve never reaches the plant: the previous
+            // plan's next move stands in (or, with no plan yet, no flow).
+            let (flow, fallback) = if converged {
+                self.plans[i] = Some(solved.sqp.z.clone());
+                (solved.flows_kg_s[0], false)
+            } else {
+                let next = self.plans[i]
+                    .as_deref()
+                    .map(|p| p[4 * k + 1.min(k - 1)])
+                    .unwrap_or(0.0);
+                if let Some(plan) = self.plans[i].take() {
+                    self.plans[i] = Some(self.shifted(&plan));
+                }
+                (next, true)
+            };
+            requests.push(flow.clamp(0.0, solved.max_flow_kg_s));
+            diagnostics.extend([
+                termination_code(&solved.sqp.termination),
+                solved.sqp.iterations as f64,
+                if fallback { 1.0 } else { 0.0 },
+                solved.sqp.cost,
+            ]);
+            self.instances.push(instance);
+        }
+        Ok(Decision {
+            supply_temp_set_k: self.producer_set.0,
+            producer_flow_set_kg_s: self.producer_set.1,
+            flow_requests_kg_s: requests,
+            diagnostics,
+        })
+    }
+}
