@@ -466,17 +466,27 @@ impl Sqp {
             // descent direction, the Gauss–Newton Hessian 2W (PSD) instead.
             horizon.cost_gradient(&z, &mut grad);
             let exact = qp.solve(horizon, &lin.values, &lin.residual, &lin.curvature, &z);
+            let z_scale = 1.0 + inf_norm(&z);
+            let feasible = inf_norm(&lin.residual) <= settings.tolerance * scale_r;
+            // A zero step certifies a KKT point: the QP at z̄ is stationary at z̄.
+            let is_zero = |s: &super::qp::QpSolution| {
+                feasible
+                    && s.z
+                        .iter()
+                        .zip(&z)
+                        .all(|(a, b)| (a - b).abs() <= settings.tolerance * z_scale)
+            };
             let descent = |s: &super::qp::QpSolution| {
                 let slope: f64 = grad
                     .iter()
                     .zip(s.z.iter().zip(&z))
                     .map(|(g, (a, b))| g * (a - b))
                     .sum();
-                slope
-                    < penalty.max(2.0 * inf_norm(&s.dynamics_duals) + 1.0) * one_norm(&lin.residual)
+                let mu = penalty.max(2.0 * inf_norm(&s.dynamics_duals) + 1.0);
+                slope - mu * one_norm(&lin.residual) < 0.0
             };
             let solution = match exact {
-                Ok(s) if descent(&s) => s,
+                Ok(s) if is_zero(&s) || descent(&s) => s,
                 _ => {
                     let mut gauss_newton = lin.curvature.clone();
                     gauss_newton.iter_mut().for_each(|h| *h = 0.0);
@@ -489,18 +499,15 @@ impl Sqp {
                     }
                 }
             };
-            qp_iterations += solution.iterations;
-            let step: Vec<f64> = solution.z.iter().zip(&z).map(|(a, b)| a - b).collect();
-            // A zero step certifies a KKT point: the QP at z̄ is stationary at z̄.
-            let z_scale = 1.0 + inf_norm(&z);
-            if inf_norm(&step) <= settings.tolerance * z_scale
-                && inf_norm(&lin.residual) <= settings.tolerance * scale_r
-            {
+            if is_zero(&solution) {
+                qp_iterations += solution.iterations;
                 multipliers = solution.dynamics_duals.clone();
                 stationarity = 0.0;
                 termination = Termination::Converged;
                 break;
             }
+            qp_iterations += solution.iterations;
+            let step: Vec<f64> = solution.z.iter().zip(&z).map(|(a, b)| a - b).collect();
             penalty = penalty.max(2.0 * inf_norm(&solution.dynamics_duals) + 1.0);
             let merit =
                 |v: &[f64]| horizon.cost(v) + penalty * one_norm(&residual(horizon, dynamics, v));
