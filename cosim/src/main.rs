@@ -1,7 +1,11 @@
 //! `dhn`: the command line of the DHN co-simulation.
 //!
 //! `dhn fmu [--network FILE] --out PATH [--library PATH]` packs the plant
-//! FMU of a network.
+//! FMU of a network; `dhn run SCENARIO.json [--out DIR] [--quiet] [--fmu
+//! FILE]` runs a closed-loop scenario.
+//! `dhn simulate FMU --stop-time S --step H [--input FILE.csv] [--start
+//! NAME=VALUE]... [--out FILE.csv]` runs any FMI 2.0 Co-Simulation FMU at
+//! a fixed step.
 
 use std::path::PathBuf;
 use std::process::ExitCode;
@@ -36,6 +40,47 @@ enum Command {
         #[arg(long)]
         library: Option<PathBuf>,
     },
+    /// Run a closed-loop scenario through the plant FMU: writes
+    /// `results.csv`, `timings.csv`, `summary.json` and the plots.
+    Run {
+        /// The scenario file (JSON).
+        scenario: PathBuf,
+        /// Output directory (default `out/<scenario stem>/`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+        /// No progress bar and no warnings on stderr.
+        #[arg(long)]
+        quiet: bool,
+        /// A prebuilt plant FMU to load instead of packing one for the
+        /// scenario's network.
+        #[arg(long)]
+        fmu: Option<PathBuf>,
+    },
+    /// Run any FMI 2.0 Co-Simulation FMU at a fixed step, like `fmpy
+    /// simulate`: inputs from a CSV (zero-order hold), start values by name;
+    /// writes `time` and every output variable at each communication point
+    /// t_k = t_0 + k·H (t_0: the FMU's DefaultExperiment startTime, else 0).
+    Simulate {
+        /// The FMU file.
+        fmu: PathBuf,
+        /// Stop time [s]; must be t_0 plus a whole number of steps (no
+        /// partial last step is taken: anything else is an error).
+        #[arg(long)]
+        stop_time: f64,
+        /// Communication step H [s].
+        #[arg(long)]
+        step: f64,
+        /// Input CSV: a `time` column (s, increasing), then input variables
+        /// by name; each row holds until the next row's time.
+        #[arg(long)]
+        input: Option<PathBuf>,
+        /// A start value, applied before initialization (repeatable).
+        #[arg(long = "start", value_name = "NAME=VALUE")]
+        start: Vec<cosim::simulate::StartValue>,
+        /// Output CSV (default `<FMU stem>_out.csv`).
+        #[arg(long)]
+        out: Option<PathBuf>,
+    },
 }
 
 fn run(cli: Cli) -> anyhow::Result<()> {
@@ -53,6 +98,60 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 network.display(),
                 packed.library.display(),
                 packed.guid
+            );
+            Ok(())
+        }
+        Command::Run {
+            scenario,
+            out,
+            quiet,
+            fmu,
+        } => {
+            let out = out.unwrap_or_else(|| cosim::default_out_dir(&scenario));
+            let options = cosim::RunOptions { fmu, quiet };
+            let summary = cosim::run_scenario(&scenario, &out, &options)?;
+            if !quiet {
+                println!(
+                    "{}: {} steps of {} s; results in {}",
+                    scenario.display(),
+                    summary.steps_done,
+                    summary.sample_time_s,
+                    out.display()
+                );
+            }
+            Ok(())
+        }
+        Command::Simulate {
+            fmu,
+            stop_time,
+            step,
+            input,
+            start,
+            out,
+        } => {
+            let out = out.unwrap_or_else(|| {
+                let stem = fmu.file_stem().unwrap_or_default().to_string_lossy();
+                PathBuf::from(format!("{stem}_out.csv"))
+            });
+            let settings = cosim::simulate::Settings {
+                stop_time_s: stop_time,
+                step_s: step,
+                input,
+                start_values: start,
+                out,
+            };
+            let summary = cosim::simulate::simulate(&fmu, &settings, &mut |t, line| {
+                eprintln!("t = {t} s: {line}");
+            })
+            .with_context(|| format!("cannot simulate {}", fmu.display()))?;
+            println!(
+                "{}: {} steps of {} s from t = {} s; {} outputs written to {}",
+                fmu.display(),
+                summary.steps,
+                step,
+                summary.start_time_s,
+                summary.outputs.len(),
+                summary.out.display()
             );
             Ok(())
         }

@@ -1,0 +1,220 @@
+//! The metrics of a run (SPEC §5.4), from the series sampled at the
+//! communication points t_k = k T_s, k = 0..n.
+//!
+//! * Tracking RMS of building i: sqrt(1/(n+1) Σ_{k=0..n} (T_b,i(t_k) − T_set,i(t_k))²) [K],
+//!   over every communication point.
+//! * Discomfort: ∫ max(0, T_set − T_b) dt [K h] by the left rectangle rule
+//!   over the communication points: Σ_{k=0..n−1} max(0, T_set(t_k) −
+//!   T_b(t_k)) T_s / 3600 (each sample stands for the interval it opens);
+//!   the worst building's is the fairness figure.
+//! * Largest fall below the initial temperature: max_k (T_b(t_0) − T_b(t_k)),
+//!   0 if the building never falls below it [K].
+//! * Efficiency η = ∫ Σ Q_b dt / ∫ Q_HP dt (SPEC §1.6), both integrals by
+//!   the same left rectangle rule; undefined (None) when the producer fed
+//!   no heat or fewer than two points exist.
+
+use serde::Serialize;
+
+/// Seconds per hour.
+const S_PER_H: f64 = 3600.0;
+
+/// The metrics of one building.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BuildingMetrics {
+    /// The building's name.
+    pub name: String,
+    /// RMS of T_b − T_set over the communication points [K].
+    pub tracking_rms_k: f64,
+    /// ∫ max(0, T_set − T_b) dt [K h].
+    pub discomfort_k_h: f64,
+    /// Largest fall of T_b below its initial value [K].
+    pub max_fall_below_initial_k: f64,
+}
+
+/// The metrics of a run.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Metrics {
+    /// Per building, in network order.
+    pub buildings: Vec<BuildingMetrics>,
+    /// The largest discomfort over the buildings [K h].
+    pub max_discomfort_k_h: f64,
+    /// The building with the largest discomfort.
+    pub max_discomfort_building: Option<String>,
+    /// The largest fall below the initial temperature over the buildings [K].
+    pub max_fall_below_initial_k: f64,
+    /// ∫ Σ Q_b dt [kWh].
+    pub heat_to_buildings_kwh: f64,
+    /// ∫ Q_HP dt [kWh].
+    pub heat_from_producer_kwh: f64,
+    /// η = ∫ Σ Q_b dt / ∫ Q_HP dt.
+    pub efficiency: Option<f64>,
+}
+
+/// The series of one building at t_0..t_n.
+#[derive(Debug, Clone, Copy)]
+pub struct BuildingSeries<'a> {
+    /// The building's name.
+    pub name: &'a str,
+    /// T_b [K].
+    pub temp_k: &'a [f64],
+    /// T_set [K].
+    pub setpoint_k: &'a [f64],
+    /// Q_b [W].
+    pub heat_w: &'a [f64],
+}
+
+/// RMS of `temp − setpoint` over every point (0 for no points).
+pub fn tracking_rms(temp_k: &[f64], setpoint_k: &[f64]) -> f64 {
+    let n = temp_k.len().min(setpoint_k.len());
+    if n == 0 {
+        return 0.0;
+    }
+    let sum: f64 = temp_k
+        .iter()
+        .zip(setpoint_k)
+        .map(|(t, s)| (t - s).powi(2))
+        .sum();
+    (sum / n as f64).sqrt()
+}
+
+/// ∫ x dt by the left rectangle rule over points `dt_s` apart [unit · s].
+pub fn left_integral(x: &[f64], dt_s: f64) -> f64 {
+    let intervals = x.len().saturating_sub(1);
+    x[..intervals].iter().sum::<f64>() * dt_s
+}
+
+/// ∫ max(0, setpoint − temp) dt [K h], left rectangle rule.
+pub fn discomfort_k_h(temp_k: &[f64], setpoint_k: &[f64], dt_s: f64) -> f64 {
+    let deficit: Vec<f64> = temp_k
+        .iter()
+        .zip(setpoint_k)
+        .map(|(t, s)| (s - t).max(0.0))
+        .collect();
+    left_integral(&deficit, dt_s) / S_PER_H
+}
+
+/// max_k (temp[0] − temp[k]), at least 0 [K].
+pub fn max_fall_below_initial(temp_k: &[f64]) -> f64 {
+    let Some(&initial) = temp_k.first() else {
+        return 0.0;
+    };
+    temp_k.iter().map(|t| initial - t).fold(0.0, f64::max)
+}
+
+/// The metrics of a run from its series, points `dt_s` apart.
+pub fn compute(buildings: &[BuildingSeries<'_>], producer_heat_w: &[f64], dt_s: f64) -> Metrics {
+    let per_building: Vec<BuildingMetrics> = buildings
+        .iter()
+        .map(|b| BuildingMetrics {
+            name: b.name.to_owned(),
+            tracking_rms_k: tracking_rms(b.temp_k, b.setpoint_k),
+            discomfort_k_h: discomfort_k_h(b.temp_k, b.setpoint_k, dt_s),
+            max_fall_below_initial_k: max_fall_below_initial(b.temp_k),
+        })
+        .collect();
+    let worst = per_building
+        .iter()
+        .fold(None::<&BuildingMetrics>, |worst, b| match worst {
+            Some(w) if w.discomfort_k_h >= b.discomfort_k_h => Some(w),
+            _ => Some(b),
+        });
+    let points = producer_heat_w.len();
+    let total_heat: Vec<f64> = (0..points)
+        .map(|k| {
+            buildings
+                .iter()
+                .map(|b| b.heat_w.get(k).copied().unwrap_or(0.0))
+                .sum()
+        })
+        .collect();
+    let to_buildings_j = left_integral(&total_heat, dt_s);
+    let from_producer_j = left_integral(producer_heat_w, dt_s);
+    let efficiency = (from_producer_j > 0.0).then(|| to_buildings_j / from_producer_j);
+    Metrics {
+        max_discomfort_k_h: worst.map_or(0.0, |w| w.discomfort_k_h),
+        max_discomfort_building: worst.map(|w| w.name.clone()),
+        max_fall_below_initial_k: per_building
+            .iter()
+            .map(|b| b.max_fall_below_initial_k)
+            .fold(0.0, f64::max),
+        heat_to_buildings_kwh: to_buildings_j / 3.6e6,
+        heat_from_producer_kwh: from_producer_j / 3.6e6,
+        efficiency,
+        buildings: per_building,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use approx::assert_relative_eq;
+
+    #[test]
+    fn rms_of_a_constant_offset_is_the_offset() {
+        let temp = [290.0, 290.0, 290.0];
+        let set = [291.0, 291.0, 291.0];
+        assert_relative_eq!(tracking_rms(&temp, &set), 1.0, epsilon = 1e-12);
+        // Errors 0, 3, 4: sqrt(25 / 3).
+        assert_relative_eq!(
+            tracking_rms(&[0.0, 3.0, -4.0], &[0.0, 0.0, 0.0]),
+            (25.0_f64 / 3.0).sqrt(),
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn discomfort_counts_only_deficits_and_leaves_out_the_last_point() {
+        // 15-minute steps: deficits 2, 0 (above set-point), 1, then the last
+        // point (deficit 10) closes the run and opens no interval.
+        let temp = [16.0, 19.0, 17.0, 8.0];
+        let set = [18.0, 18.0, 18.0, 18.0];
+        assert_relative_eq!(
+            discomfort_k_h(&temp, &set, 900.0),
+            (2.0 + 0.0 + 1.0) * 0.25,
+            epsilon = 1e-12
+        );
+    }
+
+    #[test]
+    fn fall_below_initial_is_zero_for_a_warming_building() {
+        assert_eq!(max_fall_below_initial(&[16.0, 16.5, 17.0]), 0.0);
+        assert_relative_eq!(
+            max_fall_below_initial(&[17.0, 16.2, 15.6, 16.0]),
+            1.4,
+            epsilon = 1e-12
+        );
+        assert_eq!(max_fall_below_initial(&[]), 0.0);
+    }
+
+    #[test]
+    fn efficiency_is_the_ratio_of_the_heat_integrals() {
+        let temp = [290.0, 290.0, 290.0];
+        let set = [291.0, 292.0, 291.0];
+        let a = BuildingSeries {
+            name: "A",
+            temp_k: &temp,
+            setpoint_k: &set,
+            heat_w: &[100.0, 200.0, 1.0e9],
+        };
+        let b = BuildingSeries {
+            name: "B",
+            temp_k: &temp,
+            setpoint_k: &temp,
+            heat_w: &[50.0, 50.0, 0.0],
+        };
+        let m = compute(&[a, b], &[500.0, 500.0, 0.0], 3600.0);
+        // (100 + 50 + 200 + 50) / (500 + 500); the last point opens no interval.
+        assert_relative_eq!(m.efficiency.unwrap_or(f64::NAN), 0.4, epsilon = 1e-12);
+        assert_relative_eq!(m.heat_from_producer_kwh, 1.0, epsilon = 1e-12);
+        assert_eq!(m.max_discomfort_building.as_deref(), Some("A"));
+        assert_relative_eq!(m.max_discomfort_k_h, 3.0, epsilon = 1e-12);
+        assert_eq!(m.buildings[1].discomfort_k_h, 0.0);
+    }
+
+    #[test]
+    fn efficiency_is_undefined_without_producer_heat() {
+        let m = compute(&[], &[0.0, 0.0], 900.0);
+        assert_eq!(m.efficiency, None);
+        assert_eq!(m.max_discomfort_building, None);
+    }
+}

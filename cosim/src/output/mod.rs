@@ -1,0 +1,45 @@
+//! What `dhn run` writes: `results.csv` and `timings.csv` ([`CsvLog`]),
+//! `summary.json` ([`RunSummary`]), the metrics of SPEC §5.4
+//! ([`metrics`]), the plots ([`plots`]) and the progress bar.
+
+pub mod metrics;
+pub mod plots;
+mod progress;
+mod results;
+mod summary;
+
+use std::path::{Path, PathBuf};
+
+pub use metrics::{BuildingMetrics, Metrics};
+pub use progress::Progress;
+pub use results::CsvLog;
+pub use summary::{RunStatus, RunSummary, TimingSummary};
+
+/// Why an output could not be written.
+#[derive(Debug, thiserror::Error)]
+pub enum OutputError {
+    /// A file could not be written.
+    #[error("cannot write {}", path.display())]
+    Io {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's reason.
+        source: std::io::Error,
+    },
+    /// A plot could not be drawn.
+    #[error("cannot draw the plot {0}")]
+    Plot(String),
+}
+
+impl OutputError {
+    fn csv(path: &Path, err: csv::Error) -> OutputError {
+        let source = match err.into_kind() {
+            csv::ErrorKind::Io(io) => io,
+            other => std::io::Error::other(format!("{other:?}")),
+        };
+        OutputError::Io {
+            path: path.to_owned(),
+            source,
+        }
+    }
+}

@@ -1,0 +1,805 @@
+//! The co-simulation master of `dhn run` (SPEC §4): a deterministic
+//! fixed-step loop over the plant FMU.
+//!
+//! At t_k = k T_s (k from an integer counter, never accumulated): read every
+//! output of the plant, hand the controller the [`Measurement`], check its
+//! [`Decision`] (a NaN never reaches the plant), set the inputs, and
+//! `fmi2DoStep(t_k, T_s)`. No computation delay is modelled: the move
+//! computed from y(t_k) acts over [t_k, t_k+1). The master reaches the plant
+//! only through the FMU it loads ([`crate::fmi`]), as any importer would.
+//!
+//! Outputs in the run's directory: `results.csv`, `timings.csv`,
+//! `summary.json` and the plots (see [`crate::output`]). A run that stops
+//! midway keeps everything up to the failure and says so.
+
+use std::collections::HashMap;
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+
+use controller::{Controller, ControllerError, Decision, Measurement};
+use models::{Segment, StateLayout};
+
+use crate::fmi::{Causality, FmiError, Fmu, Instance, VariableType};
+use crate::output::metrics::{self, BuildingSeries};
+use crate::output::plots::{self, BuildingTrace, PlotData};
+use crate::output::{CsvLog, OutputError, Progress, RunStatus, RunSummary, TimingSummary};
+use crate::scenario::{Scenario, ScenarioError};
+use crate::PackageError;
+
+/// Name of the plant instance.
+const INSTANCE_NAME: &str = "plant";
+/// At most this many warnings are kept in the summary.
+const MAX_WARNINGS: usize = 100;
+
+/// How to run a scenario.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RunOptions {
+    /// A prebuilt plant FMU, overriding the scenario's `fmu`.
+    pub fmu: Option<PathBuf>,
+    /// No progress bar and no warnings on stderr.
+    pub quiet: bool,
+}
+
+/// Why a run failed.
+#[derive(Debug, thiserror::Error)]
+pub enum RunError {
+    /// The scenario cannot be loaded (nothing was written).
+    #[error(transparent)]
+    Scenario(#[from] ScenarioError),
+    /// The output directory cannot be created.
+    #[error("cannot create the output directory {}", path.display())]
+    OutDir {
+        /// The directory.
+        path: PathBuf,
+        /// The operating system's reason.
+        source: std::io::Error,
+    },
+    /// The run started and stopped at an error; what ran is kept.
+    #[error(
+        "the run stopped after {steps_done} of {steps} steps; the results up to then are in {}",
+        out_dir.display()
+    )]
+    Failed {
+        /// The output directory.
+        out_dir: PathBuf,
+        /// Steps taken.
+        steps_done: usize,
+        /// Steps of the scenario.
+        steps: usize,
+        /// What stopped it.
+        #[source]
+        cause: Box<Failure>,
+    },
+}
+
+/// What stopped a run that had started.
+#[derive(Debug, thiserror::Error)]
+pub enum Failure {
+    /// The plant FMU could not be packed.
+    #[error("cannot pack the plant FMU")]
+    Package(#[from] PackageError),
+    /// No temporary directory for the packed FMU.
+    #[error("cannot create a temporary directory for the plant FMU")]
+    TempDir(#[source] std::io::Error),
+    /// An FMI call failed.
+    #[error("{context}")]
+    Fmi {
+        /// What the master was doing.
+        context: String,
+        /// The importer's error, with the FMU's log lines.
+        #[source]
+        source: FmiError,
+    },
+    /// The FMU lacks a variable the master needs.
+    #[error("the FMU {} has no {expected} `{name}`", fmu.display())]
+    Variable {
+        /// The FMU.
+        fmu: PathBuf,
+        /// The variable's name.
+        name: String,
+        /// What kind of variable was expected.
+        expected: String,
+    },
+    /// The controller could not decide.
+    #[error("controller `{controller}` failed at t = {time_s} s")]
+    Controller {
+        /// Its name.
+        controller: String,
+        /// t_k [s].
+        time_s: f64,
+        /// Why.
+        #[source]
+        source: ControllerError,
+    },
+    /// The controller's decision cannot be applied.
+    #[error("controller `{controller}` at t = {time_s} s: {what}; the decision was not applied")]
+    Decision {
+        /// Its name.
+        controller: String,
+        /// t_k [s].
+        time_s: f64,
+        /// What is wrong.
+        what: String,
+    },
+    /// An output could not be written.
+    #[error(transparent)]
+    Output(#[from] OutputError),
+}
+
+/// The default output directory of a scenario: `out/<scenario stem>/`.
+pub fn default_out_dir(scenario: &Path) -> PathBuf {
+    let stem = scenario
+        .file_stem()
+        .map_or_else(|| "run".into(), |s| s.to_string_lossy().into_owned());
+    Path::new("out").join(stem)
+}
+
+/// Runs the scenario file at `path`, writing its outputs into `out_dir`
+/// (created). A run that fails after it has started returns
+/// [`RunError::Failed`], the outputs up to the failure written.
+pub fn run_scenario(
+    path: &Path,
+    out_dir: &Path,
+    options: &RunOptions,
+) -> Result<RunSummary, RunError> {
+    let scenario = Scenario::load(path)?;
+    std::fs::create_dir_all(out_dir).map_err(|source| RunError::OutDir {
+        path: out_dir.to_owned(),
+        source,
+    })?;
+    let started = Instant::now();
+    let mut controller = scenario.build_controller();
+    let mut record = Record::new(controller.name());
+    let mut progress = Progress::new(scenario.steps, options.quiet);
+    let outcome = simulate(
+        &scenario,
+        out_dir,
+        options,
+        controller.as_mut(),
+        &mut record,
+        &mut progress,
+    );
+    progress.finish();
+    let mut failure = outcome.err();
+    if scenario.plots && !record.points.is_empty() {
+        if let Err(e) = draw_plots(&scenario, &record, out_dir) {
+            match failure {
+                None => failure = Some(e.into()),
+                Some(_) => record.warn(format!("plots: {e}")),
+            }
+        }
+    }
+    let summary = record.summary(
+        &scenario,
+        failure.as_ref().map(|f| error_chain(f)),
+        started.elapsed().as_secs_f64(),
+    );
+    if let Err(e) = summary.write(&out_dir.join("summary.json")) {
+        failure.get_or_insert(e.into());
+    }
+    match failure {
+        None => Ok(summary),
+        Some(cause) => Err(RunError::Failed {
+            out_dir: out_dir.to_owned(),
+            steps_done: record.steps_done,
+            steps: scenario.steps,
+            cause: Box::new(cause),
+        }),
+    }
+}
+
+/// An error and its sources, joined by `: `.
+fn error_chain(error: &dyn std::error::Error) -> String {
+    let mut text = error.to_string();
+    let mut source = error.source();
+    while let Some(s) = source {
+        text.push_str(": ");
+        text.push_str(&s.to_string());
+        source = s.source();
+    }
+    text
+}
+
+/// The series of a run, kept for the metrics and the plots.
+#[derive(Debug)]
+struct Record {
+    controller: String,
+    /// Positions in the output vector of the quantities the metrics and
+    /// plots use (set once the FMU is wired).
+    picks: Option<Picks>,
+    /// The outputs at every communication point reached.
+    points: Vec<Vec<f64>>,
+    controller_s: Vec<f64>,
+    plant_s: Vec<f64>,
+    steps_done: usize,
+    warnings: Vec<String>,
+    warnings_dropped: usize,
+}
+
+#[derive(Debug, Clone)]
+struct Picks {
+    building_temp: Vec<usize>,
+    building_heat: Vec<usize>,
+    user_flow: Vec<usize>,
+    supply_temp: usize,
+    producer_flow: usize,
+    producer_heat: usize,
+}
+
+impl Record {
+    fn new(controller: &str) -> Record {
+        Record {
+            controller: controller.to_owned(),
+            picks: None,
+            points: Vec::new(),
+            controller_s: Vec::new(),
+            plant_s: Vec::new(),
+            steps_done: 0,
+            warnings: Vec::new(),
+            warnings_dropped: 0,
+        }
+    }
+
+    fn warn(&mut self, warning: String) {
+        if self.warnings.len() < MAX_WARNINGS {
+            self.warnings.push(warning);
+        } else {
+            self.warnings_dropped += 1;
+        }
+    }
+
+    fn column(&self, index: usize) -> Vec<f64> {
+        self.points.iter().map(|p| p[index]).collect()
+    }
+
+    fn setpoints(&self, scenario: &Scenario) -> Vec<Vec<f64>> {
+        scenario
+            .setpoints_k
+            .iter()
+            .map(|p| {
+                (0..self.points.len())
+                    .map(|k| p.value_at(scenario.time_s(k)))
+                    .collect()
+            })
+            .collect()
+    }
+
+    fn summary(&self, scenario: &Scenario, error: Option<String>, total_s: f64) -> RunSummary {
+        let names = scenario.building_names();
+        let metrics = match &self.picks {
+            Some(p) => {
+                let temps: Vec<Vec<f64>> =
+                    p.building_temp.iter().map(|&i| self.column(i)).collect();
+                let heats: Vec<Vec<f64>> =
+                    p.building_heat.iter().map(|&i| self.column(i)).collect();
+                let setpoints = self.setpoints(scenario);
+                let series: Vec<BuildingSeries<'_>> = names
+                    .iter()
+                    .enumerate()
+                    .map(|(i, name)| BuildingSeries {
+                        name,
+                        temp_k: &temps[i],
+                        setpoint_k: &setpoints[i],
+                        heat_w: &heats[i],
+                    })
+                    .collect();
+                metrics::compute(
+                    &series,
+                    &self.column(p.producer_heat),
+                    scenario.sample_time_s,
+                )
+            }
+            None => metrics::compute(&[], &[], scenario.sample_time_s),
+        };
+        let mean = |v: &[f64]| {
+            if v.is_empty() {
+                0.0
+            } else {
+                v.iter().sum::<f64>() / v.len() as f64
+            }
+        };
+        let mut warnings = self.warnings.clone();
+        if self.warnings_dropped > 0 {
+            warnings.push(format!("… and {} more warnings", self.warnings_dropped));
+        }
+        RunSummary {
+            scenario: scenario.path.display().to_string(),
+            controller: self.controller.clone(),
+            status: if error.is_none() {
+                RunStatus::Completed
+            } else {
+                RunStatus::Failed
+            },
+            error,
+            steps_done: self.steps_done,
+            steps: scenario.steps,
+            sample_time_s: scenario.sample_time_s,
+            simulated_s: scenario.time_s(self.steps_done),
+            metrics,
+            warnings,
+            timing: TimingSummary {
+                total_s,
+                controller_mean_s: mean(&self.controller_s),
+                controller_max_s: self.controller_s.iter().copied().fold(0.0, f64::max),
+                plant_mean_s: mean(&self.plant_s),
+            },
+        }
+    }
+}
+
+fn draw_plots(scenario: &Scenario, record: &Record, out_dir: &Path) -> Result<(), OutputError> {
+    let Some(p) = &record.picks else {
+        return Ok(());
+    };
+    let names = scenario.building_names();
+    let time_s: Vec<f64> = (0..record.points.len())
+        .map(|k| scenario.time_s(k))
+        .collect();
+    let temps: Vec<Vec<f64>> = p.building_temp.iter().map(|&i| record.column(i)).collect();
+    let flows: Vec<Vec<f64>> = p.user_flow.iter().map(|&i| record.column(i)).collect();
+    let setpoints = record.setpoints(scenario);
+    let supply = record.column(p.supply_temp);
+    let producer_flow = record.column(p.producer_flow);
+    let data = PlotData {
+        time_s: &time_s,
+        duration_s: scenario.duration_s,
+        buildings: names
+            .iter()
+            .enumerate()
+            .map(|(i, name)| BuildingTrace {
+                name,
+                temp_k: &temps[i],
+                setpoint_k: &setpoints[i],
+                user_flow_kg_s: &flows[i],
+            })
+            .collect(),
+        supply_temp_k: &supply,
+        producer_flow_kg_s: &producer_flow,
+    };
+    plots::draw(out_dir, &data).map(|_| ())
+}
+
+/// Value references and positions the loop needs, looked up by name once.
+#[derive(Debug)]
+struct Wiring {
+    /// Every Real output: (name, value reference), in modelDescription order.
+    outputs: Vec<(String, u32)>,
+    /// Positions in `outputs` of the measured temperatures, in
+    /// [`StateLayout`] order (the lag slot reads `HP.T_supply`).
+    temps: Vec<usize>,
+    supply_temp: usize,
+    producer_flow: usize,
+    bypass_flow: usize,
+    user_flows: Vec<usize>,
+    picks: Picks,
+    /// The inputs set every step: (name, value reference), in the order
+    /// `T_amb`, `HP.T_supply_set`, `HP.m_flow_set`, `<b>.m_flow_set`.
+    inputs: Vec<(String, u32)>,
+    mode: u32,
+    /// `<state>_start` parameters and their values [K].
+    starts: Vec<(u32, f64)>,
+}
+
+impl Wiring {
+    fn new(fmu: &Fmu, fmu_path: &Path, scenario: &Scenario) -> Result<Wiring, Failure> {
+        let md = fmu.model_description();
+        let outputs: Vec<(String, u32)> = md
+            .outputs()
+            .into_iter()
+            .filter(|v| matches!(v.value, VariableType::Real { .. }))
+            .map(|v| (v.name.clone(), v.value_reference))
+            .collect();
+        let position: HashMap<&str, usize> = outputs
+            .iter()
+            .enumerate()
+            .map(|(i, (name, _))| (name.as_str(), i))
+            .collect();
+        let missing = |name: &str, expected: &str| Failure::Variable {
+            fmu: fmu_path.to_owned(),
+            name: name.to_owned(),
+            expected: expected.to_owned(),
+        };
+        let output = |name: &str| {
+            position
+                .get(name)
+                .copied()
+                .ok_or_else(|| missing(name, "Real output"))
+        };
+        let variable = |name: &str, causality: Causality, expected: &str| {
+            md.variable(name)
+                .filter(|v| v.causality == causality)
+                .map(|v| v.value_reference)
+                .ok_or_else(|| missing(name, expected))
+        };
+        let real = |name: &str, causality: Causality, expected: &str| {
+            md.variable(name)
+                .filter(|v| v.causality == causality)
+                .filter(|v| matches!(v.value, VariableType::Real { .. }))
+                .map(|v| v.value_reference)
+                .ok_or_else(|| missing(name, expected))
+        };
+
+        let names = scenario.building_names();
+        let layout = StateLayout::new(names.len());
+        let mut temps = vec![0; layout.len()];
+        let mut starts = Vec::with_capacity(layout.len() - 1);
+        let init = &scenario.initial;
+        for (i, name) in names.iter().enumerate() {
+            for seg in Segment::ALL {
+                let var = format!("{name}.T_{}", seg.label());
+                temps[layout.at(i, seg)] = output(&var)?;
+                let start_k = match seg {
+                    Segment::Building => init.buildings_k[i],
+                    Segment::R => init.return_k,
+                    Segment::F | Segment::S1 | Segment::S2 | Segment::S3 => init.pipes_k,
+                };
+                let start = format!("{var}_start");
+                starts.push((
+                    real(&start, Causality::Parameter, "Real parameter")?,
+                    start_k,
+                ));
+            }
+        }
+        temps[layout.bypass()] = output("bypass.T")?;
+        starts.push((
+            real("bypass.T_start", Causality::Parameter, "Real parameter")?,
+            init.return_k,
+        ));
+        let supply_temp = output("HP.T_supply")?;
+        temps[layout.producer_lag()] = supply_temp;
+
+        let mut inputs = Vec::new();
+        for name in ["T_amb", "HP.T_supply_set", "HP.m_flow_set"]
+            .into_iter()
+            .map(str::to_owned)
+            .chain(names.iter().map(|b| format!("{b}.m_flow_set")))
+        {
+            let vr = real(&name, Causality::Input, "Real input")?;
+            inputs.push((name, vr));
+        }
+        let user_flows = names
+            .iter()
+            .map(|b| output(&format!("{b}.m_U")))
+            .collect::<Result<Vec<_>, _>>()?;
+        let picks = Picks {
+            building_temp: names
+                .iter()
+                .map(|b| output(&format!("{b}.T_b")))
+                .collect::<Result<_, _>>()?,
+            building_heat: names
+                .iter()
+                .map(|b| output(&format!("{b}.Q_b")))
+                .collect::<Result<_, _>>()?,
+            user_flow: user_flows.clone(),
+            supply_temp,
+            producer_flow: output("HP.m_flow")?,
+            producer_heat: output("HP.Q")?,
+        };
+        Ok(Wiring {
+            temps,
+            supply_temp,
+            producer_flow: picks.producer_flow,
+            bypass_flow: output("bypass.m_flow")?,
+            user_flows,
+            picks,
+            inputs,
+            mode: variable("HP.mode", Causality::Parameter, "parameter")?,
+            starts,
+            outputs,
+        })
+    }
+
+    fn measurement(&self, time_s: f64, y: &[f64]) -> Measurement {
+        Measurement {
+            time_s,
+            temps_k: self.temps.iter().map(|&i| y[i]).collect(),
+            supply_temp_k: y[self.supply_temp],
+            producer_flow_kg_s: y[self.producer_flow],
+            user_flows_kg_s: self.user_flows.iter().map(|&i| y[i]).collect(),
+            bypass_flow_kg_s: y[self.bypass_flow],
+        }
+    }
+}
+
+/// Checks a decision before it reaches the plant: finite numbers, one
+/// request per building, one value per diagnostic name. `inputs` names the
+/// plant inputs the decision sets, in the order `HP.T_supply_set`,
+/// `HP.m_flow_set`, `<b>.m_flow_set`.
+fn check_decision(
+    decision: &Decision,
+    inputs: &[String],
+    diagnostics: usize,
+) -> Result<(), String> {
+    let buildings = inputs.len().saturating_sub(2);
+    if decision.flow_requests_kg_s.len() != buildings {
+        return Err(format!(
+            "{} flow requests for {buildings} buildings",
+            decision.flow_requests_kg_s.len()
+        ));
+    }
+    if decision.diagnostics.len() != diagnostics {
+        return Err(format!(
+            "{} diagnostics for {diagnostics} names",
+            decision.diagnostics.len()
+        ));
+    }
+    let values = [decision.supply_temp_set_k, decision.producer_flow_set_kg_s]
+        .into_iter()
+        .chain(decision.flow_requests_kg_s.iter().copied());
+    for (name, value) in inputs.iter().zip(values) {
+        if !value.is_finite() {
+            return Err(format!("{name} = {value}: expected a finite number"));
+        }
+    }
+    Ok(())
+}
+
+/// The FMU to load: the given one, or one packed for the network into a
+/// temporary directory (kept alive by the returned guard).
+fn plant_fmu(
+    scenario: &Scenario,
+    options: &RunOptions,
+) -> Result<(PathBuf, Option<tempfile::TempDir>), Failure> {
+    if let Some(fmu) = options.fmu.as_ref().or(scenario.fmu.as_ref()) {
+        return Ok((fmu.clone(), None));
+    }
+    let dir = tempfile::tempdir().map_err(Failure::TempDir)?;
+    let path = dir
+        .path()
+        .join(format!("{}.fmu", plant_fmu::MODEL_IDENTIFIER));
+    crate::write_fmu(&scenario.network_path, &path, None)?;
+    Ok((path, Some(dir)))
+}
+
+fn fmi<T>(context: impl FnOnce() -> String, result: Result<T, FmiError>) -> Result<T, Failure> {
+    result.map_err(|source| Failure::Fmi {
+        context: context(),
+        source,
+    })
+}
+
+/// Opens, initializes and steps the plant; fills `record` as it goes.
+fn simulate(
+    scenario: &Scenario,
+    out_dir: &Path,
+    options: &RunOptions,
+    controller: &mut dyn Controller,
+    record: &mut Record,
+    progress: &mut Progress,
+) -> Result<(), Failure> {
+    let (fmu_path, _packed) = plant_fmu(scenario, options)?;
+    let fmu = fmi(
+        || format!("cannot open the FMU {}", fmu_path.display()),
+        Fmu::open(&fmu_path),
+    )?;
+    let wiring = Wiring::new(&fmu, &fmu_path, scenario)?;
+    record.picks = Some(wiring.picks.clone());
+    let mut instance = fmi(
+        || format!("cannot instantiate the FMU {}", fmu_path.display()),
+        fmu.instantiate(INSTANCE_NAME),
+    )?;
+    let diagnostic_names = controller.diagnostic_names();
+    let decided_inputs: Vec<String> = wiring.inputs[1..].iter().map(|(n, _)| n.clone()).collect();
+
+    let mut header = vec!["time".to_owned()];
+    header.extend(wiring.outputs.iter().map(|(n, _)| n.clone()));
+    header.extend(wiring.inputs.iter().map(|(n, _)| n.clone()));
+    header.extend(diagnostic_names.iter().map(|n| format!("ctrl.{n}")));
+    let mut results = CsvLog::create(&out_dir.join("results.csv"), &header)?;
+    let mut timings = CsvLog::create(
+        &out_dir.join("timings.csv"),
+        &[
+            "step".to_owned(),
+            "time".to_owned(),
+            "controller_s".to_owned(),
+            "plant_s".to_owned(),
+        ],
+    )?;
+
+    initialize(scenario, &wiring, &mut instance, record, progress)?;
+
+    let input_vrs: Vec<u32> = wiring.inputs.iter().map(|(_, vr)| *vr).collect();
+    let output_vrs: Vec<u32> = wiring.outputs.iter().map(|(_, vr)| *vr).collect();
+    let mut y = vec![0.0; output_vrs.len()];
+    let read = |instance: &mut Instance, y: &mut [f64], t: f64| {
+        fmi(
+            || format!("cannot read the plant's outputs at t = {t} s"),
+            instance.get_real(&output_vrs, y),
+        )
+    };
+    read(&mut instance, &mut y, 0.0)?;
+    let steps = scenario.steps;
+    let row = |t: f64, y: &[f64], u: Option<(&[f64], &[f64])>| {
+        let mut cells = vec![Some(t)];
+        cells.extend(y.iter().map(|v| Some(*v)));
+        if let Some((u, d)) = u {
+            cells.extend(u.iter().chain(d).map(|v| Some(*v)));
+        }
+        cells
+    };
+    for k in 0..=steps {
+        let t = scenario.time_s(k);
+        record.points.push(y.clone());
+        progress.set(k);
+        if k == steps {
+            results.write_row(&row(t, &y, None))?;
+            break;
+        }
+        let measurement = wiring.measurement(t, &y);
+        let clock = Instant::now();
+        let decided = controller.decide(&measurement);
+        let controller_s = clock.elapsed().as_secs_f64();
+        let decision = match decided {
+            Ok(d) => match check_decision(&d, &decided_inputs, diagnostic_names.len()) {
+                Ok(()) => d,
+                Err(what) => {
+                    results.write_row(&row(t, &y, None))?;
+                    return Err(Failure::Decision {
+                        controller: controller.name().to_owned(),
+                        time_s: t,
+                        what,
+                    });
+                }
+            },
+            Err(source) => {
+                results.write_row(&row(t, &y, None))?;
+                return Err(Failure::Controller {
+                    controller: controller.name().to_owned(),
+                    time_s: t,
+                    source,
+                });
+            }
+        };
+        let mut u = vec![
+            scenario.ambient_k.value_at(t),
+            decision.supply_temp_set_k,
+            decision.producer_flow_set_kg_s,
+        ];
+        u.extend(&decision.flow_requests_kg_s);
+
+        let clock = Instant::now();
+        let set = instance.set_real(&input_vrs, &u);
+        collect_warnings(&mut instance, t, record, progress);
+        if let Err(source) = set {
+            results.write_row(&row(t, &y, None))?;
+            return Err(Failure::Fmi {
+                context: format!("the plant rejected the inputs at t = {t} s"),
+                source,
+            });
+        }
+        results.write_row(&row(t, &y, Some((&u, &decision.diagnostics))))?;
+        let stepped = instance.do_step(t, scenario.sample_time_s);
+        collect_warnings(&mut instance, t, record, progress);
+        fmi(
+            || format!("fmi2DoStep({t}, {}) failed", scenario.sample_time_s),
+            stepped,
+        )?;
+        let t_next = scenario.time_s(k + 1);
+        read(&mut instance, &mut y, t_next)?;
+        let plant_s = clock.elapsed().as_secs_f64();
+        record.controller_s.push(controller_s);
+        record.plant_s.push(plant_s);
+        record.steps_done = k + 1;
+        timings.write_row(&[Some(k as f64), Some(t), Some(controller_s), Some(plant_s)])?;
+    }
+    let terminated = instance.terminate();
+    collect_warnings(&mut instance, scenario.duration_s, record, progress);
+    fmi(|| "fmi2Terminate failed".to_owned(), terminated)
+}
+
+/// Sets the producer mode, the initial temperatures and the inputs before
+/// the first decision (the producer's initial set-points, T_amb(0), no
+/// flow requested), then initializes the plant.
+fn initialize(
+    scenario: &Scenario,
+    wiring: &Wiring,
+    instance: &mut Instance,
+    record: &mut Record,
+    progress: &Progress,
+) -> Result<(), Failure> {
+    let mode = plant_fmu::variables::mode_value(scenario.producer.mode);
+    let result = instance.set_integer(&[wiring.mode], &[mode]);
+    collect_warnings(instance, 0.0, record, progress);
+    fmi(|| format!("cannot set HP.mode = {mode}"), result)?;
+
+    let (vrs, values): (Vec<u32>, Vec<f64>) = wiring.starts.iter().copied().unzip();
+    let result = instance.set_real(&vrs, &values);
+    collect_warnings(instance, 0.0, record, progress);
+    fmi(|| "cannot set the initial temperatures".to_owned(), result)?;
+
+    let mut u = vec![
+        scenario.ambient_k.value_at(0.0),
+        scenario.producer.initial_supply_temp_k,
+        scenario.producer.initial_flow_kg_s,
+    ];
+    u.resize(wiring.inputs.len(), 0.0);
+    let vrs: Vec<u32> = wiring.inputs.iter().map(|(_, vr)| *vr).collect();
+    let result = instance.set_real(&vrs, &u);
+    collect_warnings(instance, 0.0, record, progress);
+    fmi(|| "cannot set the initial inputs".to_owned(), result)?;
+
+    let result = instance.setup_experiment(0.0, Some(scenario.duration_s));
+    collect_warnings(instance, 0.0, record, progress);
+    fmi(|| "fmi2SetupExperiment failed".to_owned(), result)?;
+    let result = instance.enter_initialization_mode();
+    collect_warnings(instance, 0.0, record, progress);
+    fmi(|| "fmi2EnterInitializationMode failed".to_owned(), result)?;
+    let result = instance.exit_initialization_mode();
+    collect_warnings(instance, 0.0, record, progress);
+    fmi(|| "fmi2ExitInitializationMode failed".to_owned(), result)
+}
+
+/// Moves the FMU's warnings into the record and onto stderr.
+fn collect_warnings(instance: &mut Instance, t: f64, record: &mut Record, progress: &Progress) {
+    for warning in instance.take_warnings() {
+        let line = format!("t = {t} s: {warning}");
+        progress.println(&format!("dhn: warning: {line}"));
+        record.warn(line);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_default_directory_is_named_after_the_scenario() {
+        assert_eq!(
+            default_out_dir(Path::new("scenarios/open-loop/24h.json")),
+            Path::new("out/24h")
+        );
+    }
+
+    #[test]
+    fn a_nan_or_a_wrong_length_never_reaches_the_plant() {
+        let inputs: Vec<String> = [
+            "HP.T_supply_set",
+            "HP.m_flow_set",
+            "A.m_flow_set",
+            "B.m_flow_set",
+        ]
+        .map(str::to_owned)
+        .to_vec();
+        let good = Decision {
+            supply_temp_set_k: 343.15,
+            producer_flow_set_kg_s: 15.0,
+            flow_requests_kg_s: vec![1.0, 2.0],
+            diagnostics: vec![f64::NAN],
+        };
+        assert_eq!(check_decision(&good, &inputs, 1), Ok(()));
+        let nan = Decision {
+            flow_requests_kg_s: vec![1.0, f64::NAN],
+            ..good.clone()
+        };
+        let err = check_decision(&nan, &inputs, 1).expect_err("NaN");
+        assert!(err.contains("B.m_flow_set = NaN"), "{err}");
+        let infinite = Decision {
+            supply_temp_set_k: f64::INFINITY,
+            ..good.clone()
+        };
+        assert!(check_decision(&infinite, &inputs, 1)
+            .expect_err("inf")
+            .contains("HP.T_supply_set"));
+        let short = Decision {
+            flow_requests_kg_s: vec![1.0],
+            ..good.clone()
+        };
+        assert!(check_decision(&short, &inputs, 1)
+            .expect_err("length")
+            .contains("1 flow requests for 2 buildings"));
+        assert!(check_decision(&good, &inputs, 0)
+            .expect_err("diagnostics")
+            .contains("diagnostics"));
+    }
+
+    #[test]
+    fn an_error_chain_lists_every_source() {
+        let io = std::io::Error::other("disk full");
+        let e = OutputError::Io {
+            path: PathBuf::from("x.csv"),
+            source: io,
+        };
+        let failure = Failure::Output(e);
+        assert_eq!(error_chain(&failure), "cannot write x.csv: disk full");
+    }
+}

@@ -1,0 +1,541 @@
+//! Scenario files (SPEC §4, §5): what `dhn run` simulates, as JSON.
+//!
+//! ```json
+//! {
+//!   "network": "../networks/paper-3.json",
+//!   "duration_s": 86400, "sample_time_s": 900,
+//!   "initial": { "pipes_c": 50, "return_c": 30, "buildings_c": 16 },
+//!   "producer": { "mode": "setpoint", "initial_supply_temp_c": 50, "initial_flow_kg_s": 15 },
+//!   "ambient_c": { "kind": "half_sine", "base": -5, "amplitude": 10, "half_period_s": 86400 },
+//!   "setpoint_c": { "kind": "schedule", "points": [[0, 18], [21600, 23], [64800, 18]] },
+//!   "controller": { "kind": "open_loop", … }
+//! }
+//! ```
+//!
+//! Parsing is strict (unknown fields are rejected) and every value is
+//! checked after parsing; each error names the file, the field path, the
+//! bad value and what was expected. Temperatures are °C in the file
+//! (fields ending in `_c`) and K from [`Scenario`] on.
+
+mod signal;
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use controller::{Controller, OpenLoop, Profile};
+use models::{celsius_to_kelvin, Network, ProducerMode};
+use serde::Deserialize;
+
+pub use signal::{PerBuilding, Signal};
+
+/// Relative tolerance on duration / T_s being an integer.
+const STEP_COUNT_TOLERANCE: f64 = 1e-9;
+
+/// Plausible temperatures in a scenario [°C]: the plant FMU's range.
+const TEMP_RANGE_C: (f64, f64) = (-100.0, 200.0);
+
+/// Why a scenario cannot be loaded.
+#[derive(Debug, thiserror::Error)]
+pub enum ScenarioError {
+    /// The scenario file cannot be read.
+    #[error("cannot read the scenario file {}", file.display())]
+    Read {
+        /// The file.
+        file: PathBuf,
+        /// The operating system's reason.
+        source: std::io::Error,
+    },
+    /// The JSON is malformed or does not fit the schema.
+    #[error("{}: line {line}, column {column}: {}{message}", file.display(), field_prefix(field))]
+    Json {
+        /// The file.
+        file: PathBuf,
+        /// Line of the error (1-based).
+        line: usize,
+        /// Column of the error (1-based).
+        column: usize,
+        /// Path of the field being read (`.` for the top level).
+        field: String,
+        /// serde's description.
+        message: String,
+    },
+    /// A value is out of its valid range.
+    #[error("{}: `{field}` = {value}: expected {expected}", file.display())]
+    Invalid {
+        /// The file.
+        file: PathBuf,
+        /// Path of the field, such as `initial.buildings_c.A`.
+        field: String,
+        /// The offending value.
+        value: String,
+        /// What a valid value looks like.
+        expected: String,
+    },
+    /// A profile cannot be used.
+    #[error("{}: `{field}`: {message}", file.display())]
+    Profile {
+        /// The file.
+        file: PathBuf,
+        /// Path of the profile.
+        field: String,
+        /// What is wrong with it.
+        message: String,
+    },
+    /// The network file named by the scenario cannot be loaded.
+    #[error("{}: `network`: cannot load the network {}", file.display(), network.display())]
+    Network {
+        /// The scenario file.
+        file: PathBuf,
+        /// The network file.
+        network: PathBuf,
+        /// Why.
+        #[source]
+        source: Box<models::ModelError>,
+    },
+}
+
+fn field_prefix(field: &str) -> String {
+    if field.is_empty() {
+        String::new()
+    } else {
+        format!("`{field}`: ")
+    }
+}
+
+/// The scenario file as written (°C, paths relative to the file).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ScenarioFile {
+    /// The network file, relative to the scenario file's directory.
+    pub network: PathBuf,
+    /// A prebuilt plant FMU, relative to the scenario file's directory;
+    /// by default `dhn run` packs one for the network.
+    #[serde(default)]
+    pub fmu: Option<PathBuf>,
+    /// Simulated time [s] (> 0).
+    pub duration_s: f64,
+    /// Communication step T_s [s] (> 0, dividing the duration).
+    pub sample_time_s: f64,
+    /// Initial temperatures.
+    pub initial: InitialSpec,
+    /// The producer's mode and starting set-points.
+    pub producer: ProducerSpec,
+    /// Ambient temperature [°C].
+    pub ambient_c: Signal,
+    /// Indoor set-point of every building [°C].
+    pub setpoint_c: Signal,
+    /// Set-points of single buildings [°C], overriding `setpoint_c`.
+    #[serde(default)]
+    pub setpoints_c: BTreeMap<String, Signal>,
+    /// The controller and its tuning.
+    pub controller: ControllerSpec,
+    /// Output options.
+    #[serde(default)]
+    pub output: OutputSpec,
+}
+
+/// Initial temperatures [°C].
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct InitialSpec {
+    /// Supply-side segments F, S1, S2, S3 of every building.
+    pub pipes_c: f64,
+    /// Return segments R and the bypass (default: `pipes_c`).
+    #[serde(default)]
+    pub return_c: Option<f64>,
+    /// Buildings: one number for all or a map by building name.
+    pub buildings_c: PerBuilding<f64>,
+}
+
+/// The producer.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ProducerSpec {
+    /// `setpoint` or `reactive` (SPEC §1.4).
+    pub mode: ProducerMode,
+    /// Supply temperature set-point before the first decision [°C]; the
+    /// controllers' rate limits start from it (SPEC §3.1).
+    pub initial_supply_temp_c: f64,
+    /// Producer flow set-point before the first decision [kg/s].
+    pub initial_flow_kg_s: f64,
+}
+
+/// The controller, tagged by `kind`; each kind carries its own tuning in
+/// its own struct (a new controller is a new variant and a new arm in
+/// [`ControllerSpec::KINDS`] and its `Deserialize`).
+#[derive(Debug, Clone, PartialEq)]
+pub enum ControllerSpec {
+    /// `"kind": "open_loop"`.
+    OpenLoop(OpenLoopSpec),
+}
+
+impl ControllerSpec {
+    /// The `kind` of every controller.
+    pub const KINDS: [&'static str; 1] = ["open_loop"];
+}
+
+/// Reads `kind`, then the rest of the object as that kind's struct, with
+/// the field paths kept (serde's internally tagged enums lose them).
+impl<'de> Deserialize<'de> for ControllerSpec {
+    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
+        use serde::de::Error as _;
+        let mut value = serde_json::Value::deserialize(deserializer)?;
+        let kinds = ControllerSpec::KINDS
+            .iter()
+            .map(|k| format!("`{k}`"))
+            .collect::<Vec<_>>()
+            .join(", ");
+        let kind = match value.as_object_mut().map(|o| o.remove("kind")) {
+            Some(Some(serde_json::Value::String(kind))) => kind,
+            Some(Some(other)) => {
+                return Err(D::Error::custom(format!(
+                    "at `kind`: {other}: expected one of {kinds}"
+                )))
+            }
+            Some(None) => {
+                return Err(D::Error::custom(format!(
+                    "missing field `kind`: expected one of {kinds}"
+                )))
+            }
+            None => {
+                return Err(D::Error::custom(format!(
+                    "{value}: expected an object with a `kind` ({kinds})"
+                )))
+            }
+        };
+        match kind.as_str() {
+            "open_loop" => signal::from_value_tracked(value).map(ControllerSpec::OpenLoop),
+            other => Err(D::Error::custom(format!(
+                "at `kind`: unknown controller `{other}`: expected one of {kinds}"
+            ))),
+        }
+    }
+}
+
+/// Scheduled set-points, no feedback ([`controller::OpenLoop`]).
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OpenLoopSpec {
+    /// Requested supply temperature [°C].
+    pub supply_temp_c: Signal,
+    /// Requested producer flow [kg/s].
+    pub producer_flow_kg_s: Signal,
+    /// Valve flow requests [kg/s]: one signal for all or by building.
+    pub flow_requests_kg_s: PerBuilding<Signal>,
+}
+
+/// Output options.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct OutputSpec {
+    /// Whether to draw the plots (default true).
+    #[serde(default = "yes")]
+    pub plots: bool,
+}
+
+impl Default for OutputSpec {
+    fn default() -> Self {
+        OutputSpec { plots: true }
+    }
+}
+
+fn yes() -> bool {
+    true
+}
+
+/// Initial temperatures of the plant [K].
+#[derive(Debug, Clone, PartialEq)]
+pub struct InitialState {
+    /// F, S1, S2, S3 of every building.
+    pub pipes_k: f64,
+    /// R of every building and the bypass.
+    pub return_k: f64,
+    /// T_b of every building, in network order.
+    pub buildings_k: Vec<f64>,
+}
+
+/// The producer's settings.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ProducerSettings {
+    /// Mode of the plant's producer.
+    pub mode: ProducerMode,
+    /// Supply temperature set-point before the first decision [K].
+    pub initial_supply_temp_k: f64,
+    /// Producer flow set-point before the first decision [kg/s].
+    pub initial_flow_kg_s: f64,
+}
+
+/// The controller of a scenario, in SI units.
+#[derive(Debug, Clone, PartialEq)]
+pub enum ControllerConfig {
+    /// Scheduled set-points.
+    OpenLoop(OpenLoop),
+}
+
+/// A loaded and checked scenario, in SI units.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Scenario {
+    /// The scenario file.
+    pub path: PathBuf,
+    /// The network file (resolved against the scenario's directory).
+    pub network_path: PathBuf,
+    /// The network.
+    pub network: Network,
+    /// A prebuilt FMU to load instead of packing one (resolved).
+    pub fmu: Option<PathBuf>,
+    /// Simulated time [s].
+    pub duration_s: f64,
+    /// Communication step T_s [s].
+    pub sample_time_s: f64,
+    /// Number of steps N = duration / T_s.
+    pub steps: usize,
+    /// Initial temperatures.
+    pub initial: InitialState,
+    /// The producer.
+    pub producer: ProducerSettings,
+    /// Ambient temperature [K].
+    pub ambient_k: Profile,
+    /// Set-point of every building [K], in network order.
+    pub setpoints_k: Vec<Profile>,
+    /// The controller.
+    pub controller: ControllerConfig,
+    /// Whether to draw plots.
+    pub plots: bool,
+}
+
+impl Scenario {
+    /// Reads, parses and checks the scenario file at `path`.
+    pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
+        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
+            file: path.to_owned(),
+            source,
+        })?;
+        let file = parse(path, &text)?;
+        Scenario::from_file(path, file)
+    }
+
+    /// Checks a parsed scenario file (`path` is where it was read, for
+    /// relative paths and errors).
+    pub fn from_file(path: &Path, file: ScenarioFile) -> Result<Scenario, ScenarioError> {
+        let dir = path.parent().unwrap_or(Path::new("."));
+        let invalid = |field: &str, value: f64, expected: &str| ScenarioError::Invalid {
+            file: path.to_owned(),
+            field: field.to_owned(),
+            value: value.to_string(),
+            expected: expected.to_owned(),
+        };
+        let positive = |field: &str, value: f64| {
+            if value.is_finite() && value > 0.0 {
+                Ok(value)
+            } else {
+                Err(invalid(field, value, "a number of seconds > 0"))
+            }
+        };
+        let temperature = |field: &str, value: f64| {
+            if value.is_finite() && (TEMP_RANGE_C.0..=TEMP_RANGE_C.1).contains(&value) {
+                Ok(celsius_to_kelvin(value))
+            } else {
+                Err(invalid(
+                    field,
+                    value,
+                    &format!(
+                        "a temperature from {} to {} °C",
+                        TEMP_RANGE_C.0, TEMP_RANGE_C.1
+                    ),
+                ))
+            }
+        };
+
+        let duration_s = positive("duration_s", file.duration_s)?;
+        let sample_time_s = positive("sample_time_s", file.sample_time_s)?;
+        let ratio = duration_s / sample_time_s;
+        let steps = ratio.round();
+        if steps < 1.0 || (ratio - steps).abs() > STEP_COUNT_TOLERANCE * ratio {
+            return Err(ScenarioError::Invalid {
+                file: path.to_owned(),
+                field: "sample_time_s".to_owned(),
+                value: sample_time_s.to_string(),
+                expected: format!(
+                    "a step that divides duration_s = {duration_s} exactly (duration_s / sample_time_s = {ratio} is not an integer)"
+                ),
+            });
+        }
+        // A whole number ≥ 1 well inside usize (checked above).
+        let steps = steps as usize;
+
+        let network_path = dir.join(&file.network);
+        if !network_path.is_file() {
+            return Err(ScenarioError::Invalid {
+                file: path.to_owned(),
+                field: "network".to_owned(),
+                value: format!("{:?}", file.network.display().to_string()),
+                expected: format!(
+                    "a network file relative to the scenario's directory ({} does not exist)",
+                    network_path.display()
+                ),
+            });
+        }
+        let network =
+            Network::from_file(&network_path).map_err(|source| ScenarioError::Network {
+                file: path.to_owned(),
+                network: network_path.clone(),
+                source: Box::new(source),
+            })?;
+        let names: Vec<String> = network.buildings.iter().map(|b| b.name.clone()).collect();
+
+        let pipes_k = temperature("initial.pipes_c", file.initial.pipes_c)?;
+        let return_k = match file.initial.return_c {
+            Some(c) => temperature("initial.return_c", c)?,
+            None => pipes_k,
+        };
+        let buildings_k = file
+            .initial
+            .buildings_c
+            .resolve(&names, path, "initial.buildings_c")?
+            .into_iter()
+            .zip(&names)
+            .map(|(c, name)| {
+                let field = match &file.initial.buildings_c {
+                    PerBuilding::All(_) => "initial.buildings_c".to_owned(),
+                    PerBuilding::Each(_) => format!("initial.buildings_c.{name}"),
+                };
+                temperature(&field, *c)
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+
+        let producer = ProducerSettings {
+            mode: file.producer.mode,
+            initial_supply_temp_k: temperature(
+                "producer.initial_supply_temp_c",
+                file.producer.initial_supply_temp_c,
+            )?,
+            initial_flow_kg_s: {
+                let flow = file.producer.initial_flow_kg_s;
+                if flow.is_finite() && flow >= 0.0 {
+                    flow
+                } else {
+                    return Err(invalid(
+                        "producer.initial_flow_kg_s",
+                        flow,
+                        "a flow ≥ 0 kg/s",
+                    ));
+                }
+            },
+        };
+
+        let kelvin = |signal: &Signal, field: &str| {
+            signal
+                .to_profile(path, dir, field)
+                .map(|p| p.map_values(celsius_to_kelvin))
+        };
+        let ambient_k = kelvin(&file.ambient_c, "ambient_c")?;
+        let default_setpoint_k = kelvin(&file.setpoint_c, "setpoint_c")?;
+        signal::check_names(&file.setpoints_c, &names, path, "setpoints_c")?;
+        let setpoints_k = names
+            .iter()
+            .map(|name| match file.setpoints_c.get(name) {
+                Some(signal) => kelvin(signal, &format!("setpoints_c.{name}")),
+                None => Ok(default_setpoint_k.clone()),
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+
+        let controller = match &file.controller {
+            ControllerSpec::OpenLoop(OpenLoopSpec {
+                supply_temp_c,
+                producer_flow_kg_s,
+                flow_requests_kg_s,
+            }) => {
+                let requests =
+                    flow_requests_kg_s.resolve(&names, path, "controller.flow_requests_kg_s")?;
+                let flow_requests_kg_s = requests
+                    .into_iter()
+                    .zip(&names)
+                    .map(|(signal, name)| {
+                        let field = match flow_requests_kg_s {
+                            PerBuilding::All(_) => "controller.flow_requests_kg_s".to_owned(),
+                            PerBuilding::Each(_) => {
+                                format!("controller.flow_requests_kg_s.{name}")
+                            }
+                        };
+                        signal.to_profile(path, dir, &field)
+                    })
+                    .collect::<Result<Vec<_>, _>>()?;
+                ControllerConfig::OpenLoop(OpenLoop {
+                    supply_temp_k: kelvin(supply_temp_c, "controller.supply_temp_c")?,
+                    producer_flow_kg_s: producer_flow_kg_s.to_profile(
+                        path,
+                        dir,
+                        "controller.producer_flow_kg_s",
+                    )?,
+                    flow_requests_kg_s,
+                })
+            }
+        };
+
+        Ok(Scenario {
+            path: path.to_owned(),
+            network_path,
+            network,
+            fmu: file.fmu.map(|f| dir.join(f)),
+            duration_s,
+            sample_time_s,
+            steps,
+            initial: InitialState {
+                pipes_k,
+                return_k,
+                buildings_k,
+            },
+            producer,
+            ambient_k,
+            setpoints_k,
+            controller,
+            plots: file.output.plots,
+        })
+    }
+
+    /// t_k = k · T_s [s], from the integer k (never accumulated).
+    pub fn time_s(&self, k: usize) -> f64 {
+        // Step counts are far below 2^53: the conversion is exact.
+        k as f64 * self.sample_time_s
+    }
+
+    /// The building names, in network order.
+    pub fn building_names(&self) -> Vec<String> {
+        self.network
+            .buildings
+            .iter()
+            .map(|b| b.name.clone())
+            .collect()
+    }
+
+    /// A fresh controller for a run of this scenario.
+    pub fn build_controller(&self) -> Box<dyn Controller> {
+        match &self.controller {
+            ControllerConfig::OpenLoop(open_loop) => Box::new(open_loop.clone()),
+        }
+    }
+}
+
+/// Parses scenario JSON, errors carrying the field path and the position.
+fn parse(path: &Path, text: &str) -> Result<ScenarioFile, ScenarioError> {
+    let json_error = |field: String, err: serde_json::Error| {
+        let full = err.to_string();
+        let suffix = format!(" at line {} column {}", err.line(), err.column());
+        let message = full.strip_suffix(&suffix).unwrap_or(&full);
+        let (inner, message) = signal::split_path(message);
+        ScenarioError::Json {
+            file: path.to_owned(),
+            line: err.line(),
+            column: err.column(),
+            field: signal::join_path(&field, inner),
+            message: message.to_owned(),
+        }
+    };
+    let mut de = serde_json::Deserializer::from_str(text);
+    let file: ScenarioFile = serde_path_to_error::deserialize(&mut de).map_err(|err| {
+        let field = err.path().to_string();
+        json_error(field, err.into_inner())
+    })?;
+    de.end().map_err(|err| json_error(".".to_owned(), err))?;
+    Ok(file)
+}

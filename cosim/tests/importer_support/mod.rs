@@ -1,0 +1,117 @@
+//! Building FMUs for the importer tests: the plant packed by `cosim`, and
+//! small C FMUs compiled with the system C compiler (`cc`).
+
+#![allow(dead_code)]
+
+use std::fs;
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+use std::process::Command;
+
+use zip::write::SimpleFileOptions;
+
+/// The benchmark network.
+pub fn benchmark_network() -> PathBuf {
+    Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/networks/paper-3.json")
+}
+
+/// `libplant_fmu.so` of the profile the tests were built with: tests run
+/// from `target/<profile>/deps/`, the cdylib is in `target/<profile>/`.
+pub fn plant_library() -> PathBuf {
+    let exe = std::env::current_exe().expect("the test executable's path");
+    let profile_dir = exe
+        .parent()
+        .and_then(Path::parent)
+        .expect("tests run from target/<profile>/deps");
+    let library = profile_dir.join(cosim::PLANT_LIBRARY_FILE);
+    assert!(
+        library.is_file(),
+        "{} not found: cargo builds the plant-fmu cdylib only with the workspace; run \
+         `cargo build --workspace` (or `cargo build --release --workspace` for --release tests) first",
+        library.display()
+    );
+    library
+}
+
+/// Packs the benchmark plant into `dir/dhn_plant.fmu`.
+pub fn plant_fmu(dir: &Path) -> PathBuf {
+    let fmu = dir.join("dhn_plant.fmu");
+    cosim::write_fmu(&benchmark_network(), &fmu, Some(&plant_library())).expect("packs the plant");
+    fmu
+}
+
+/// Compiles C `source` into a shared library at `out`.
+pub fn compile_c(source: &str, out: &Path) {
+    let dir = out.parent().expect("a parent directory");
+    fs::create_dir_all(dir).expect("create the output directory");
+    let c_file = out.with_extension("c");
+    fs::write(&c_file, source).expect("write the C source");
+    let status = Command::new("cc")
+        .args([
+            "-shared", "-fPIC", "-O1", "-std=c99", "-Wall", "-Werror", "-o",
+        ])
+        .arg(out)
+        .arg(&c_file)
+        .status()
+        .expect("run the system C compiler `cc`");
+    assert!(status.success(), "cc failed on {}", c_file.display());
+}
+
+/// Zips `entries` (name, bytes) into `fmu`.
+pub fn zip_fmu(fmu: &Path, entries: &[(&str, Vec<u8>)]) {
+    let mut zip = zip::ZipWriter::new(fs::File::create(fmu).expect("create the FMU"));
+    for (name, bytes) in entries {
+        zip.start_file(*name, SimpleFileOptions::default())
+            .expect("start an entry");
+        zip.write_all(bytes).expect("write an entry");
+    }
+    zip.finish().expect("finish the archive");
+}
+
+/// The C source of the toy FMU (see `toy.c`).
+pub const TOY_C: &str = include_str!("toy.c");
+
+/// The modelDescription of the toy FMU, with `default_experiment` spliced
+/// in.
+pub fn toy_model_description(default_experiment: &str) -> String {
+    format!(
+        r#"<?xml version="1.0" encoding="UTF-8"?>
+<fmiModelDescription fmiVersion="2.0" modelName="toy" guid="{{toy-guid}}">
+  <CoSimulation modelIdentifier="toy" canHandleVariableCommunicationStepSize="true"/>
+  {default_experiment}
+  <ModelVariables>
+    <ScalarVariable name="u" valueReference="0" causality="input"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="x" valueReference="1" causality="output" initial="exact"><Real start="0"/></ScalarVariable>
+    <ScalarVariable name="steps" valueReference="2" causality="output" variability="discrete"><Integer/></ScalarVariable>
+    <ScalarVariable name="fail_at" valueReference="3" causality="parameter" variability="fixed" initial="exact"><Integer start="0"/></ScalarVariable>
+    <ScalarVariable name="positive" valueReference="4" causality="output" variability="discrete"><Boolean/></ScalarVariable>
+    <ScalarVariable name="x_alias" valueReference="1" causality="local"><Real/></ScalarVariable>
+  </ModelVariables>
+  <ModelStructure>
+    <Outputs><Unknown index="2"/><Unknown index="3"/><Unknown index="5"/></Outputs>
+  </ModelStructure>
+</fmiModelDescription>
+"#
+    )
+}
+
+/// Builds the toy FMU in `dir` (its library compiled from `toy.c`).
+pub fn toy_fmu(dir: &Path, default_experiment: &str) -> PathBuf {
+    let library = dir.join("build/toy.so");
+    compile_c(TOY_C, &library);
+    let fmu = dir.join("toy.fmu");
+    zip_fmu(
+        &fmu,
+        &[
+            (
+                "modelDescription.xml",
+                toy_model_description(default_experiment).into_bytes(),
+            ),
+            (
+                "binaries/linux64/toy.so",
+                fs::read(&library).expect("the compiled library"),
+            ),
+        ],
+    );
+    fmu
+}
