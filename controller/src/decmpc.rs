@@ -92,6 +92,16 @@ impl Controller for DecMpc {
         names
     }
 
+    fn last_problems(&self) -> Vec<(String, String)> {
+        self.instances
+            .iter()
+            .map(|inst| {
+                let json = serde_json::to_string_pretty(inst).unwrap_or_default();
+                (inst.building.name.clone(), json)
+            })
+            .collect()
+    }
+
     fn decide(&mut self, m: &Measurement) -> Result<Decision, ControllerError> {
         if m.temps_k.len() != self.layout.len() {
             return Err(ControllerError::Measurement(format!(

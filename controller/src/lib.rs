@@ -75,4 +75,10 @@ pub trait Controller {
 
     /// The moves for [t_k, t_k+1) given the measurement at t_k.
     fn decide(&mut self, measurement: &Measurement) -> Result<Decision, ControllerError>;
+
+    /// The optimization problems solved by the last decision, as
+    /// (label, JSON) pairs that `dhn solve` can replay; none by default.
+    fn last_problems(&self) -> Vec<(String, String)> {
+        Vec::new()
+    }
 }

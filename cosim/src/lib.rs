@@ -13,6 +13,7 @@ mod package;
 mod run;
 pub mod scenario;
 pub mod simulate;
+mod solve;
 
 pub use output::{BuildingMetrics, Metrics, RunStatus, RunSummary};
 pub use package::{
@@ -21,3 +22,4 @@ pub use package::{
 };
 pub use run::{default_out_dir, run_scenario, RunError, RunOptions};
 pub use scenario::{Scenario, ScenarioError};
+pub use solve::{solve_instance, SolveError, SolveReport};

@@ -55,6 +55,17 @@ enum Command {
         /// scenario's network.
         #[arg(long)]
         fmu: Option<PathBuf>,
+        /// Write every optimization problem the controller solves to
+        /// DIR/instances/ (replay one with `dhn solve`).
+        #[arg(long)]
+        dump_instances: bool,
+    },
+    /// Solve one building NMPC problem given as a JSON instance (as written
+    /// by `dhn run --dump-instances`) and print the solution, status,
+    /// iterations and solve time.
+    Solve {
+        /// The instance file (JSON).
+        instance: PathBuf,
     },
     /// Run any FMI 2.0 Co-Simulation FMU at a fixed step, like `fmpy
     /// simulate`: inputs from a CSV (zero-order hold), start values by name;
@@ -106,9 +117,14 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             out,
             quiet,
             fmu,
+            dump_instances,
         } => {
             let out = out.unwrap_or_else(|| cosim::default_out_dir(&scenario));
-            let options = cosim::RunOptions { fmu, quiet };
+            let options = cosim::RunOptions {
+                fmu,
+                quiet,
+                dump_instances,
+            };
             let summary = cosim::run_scenario(&scenario, &out, &options)?;
             if !quiet {
                 println!(
@@ -119,6 +135,11 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     out.display()
                 );
             }
+            Ok(())
+        }
+        Command::Solve { instance } => {
+            let report = cosim::solve_instance(&instance)?;
+            println!("{}", serde_json::to_string_pretty(&report)?);
             Ok(())
         }
         Command::Simulate {

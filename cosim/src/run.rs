@@ -38,6 +38,9 @@ pub struct RunOptions {
     pub fmu: Option<PathBuf>,
     /// No progress bar and no warnings on stderr.
     pub quiet: bool,
+    /// Write every optimization problem the controller solves to
+    /// `DIR/instances/` (replayable with `dhn solve`).
+    pub dump_instances: bool,
 }
 
 /// Why a run failed.
@@ -126,6 +129,18 @@ pub enum Failure {
     Output(#[from] OutputError),
 }
 
+/// Writes the problems of step `k` as `DIR/instances/step-<k>-<label>.json`.
+fn dump_problems(out_dir: &Path, k: usize, problems: Vec<(String, String)>) -> Result<(), Failure> {
+    let dir = out_dir.join("instances");
+    for (label, json) in problems {
+        let path = dir.join(format!("step-{k:05}-{label}.json"));
+        std::fs::create_dir_all(&dir)
+            .and_then(|()| std::fs::write(&path, json))
+            .map_err(|source| OutputError::Io { path, source })?;
+    }
+    Ok(())
+}
+
 /// The default output directory of a scenario: `out/<scenario stem>/`.
 pub fn default_out_dir(scenario: &Path) -> PathBuf {
     let stem = scenario
@@ -148,7 +163,7 @@ pub fn run_scenario(
         source,
     })?;
     let started = Instant::now();
-    let mut controller = scenario.build_controller();
+    let mut controller = scenario.build_controller()?;
     let mut record = Record::new(controller.name());
     let mut progress = Progress::new(scenario.steps, options.quiet);
     let outcome = simulate(
@@ -629,6 +644,9 @@ fn simulate(
         let clock = Instant::now();
         let decided = controller.decide(&measurement);
         let controller_s = clock.elapsed().as_secs_f64();
+        if options.dump_instances {
+            dump_problems(out_dir, k, controller.last_problems())?;
+        }
         let decision = match decided {
             Ok(d) => match check_decision(&d, &decided_inputs, diagnostic_names.len()) {
                 Ok(()) => d,

@@ -115,10 +115,14 @@ impl std::fmt::Debug for Qp {
 
 fn settings() -> DefaultSettings<f64> {
     // Presolve off and structural zeros kept: required for data updates.
+    // Equilibration off: Clarabel computes it once at setup and reapplies
+    // it to updated data, so a QP's answer would depend on the first QP the
+    // solver saw; without it a QP's answer depends on its own data only.
     DefaultSettingsBuilder::default()
         .verbose(false)
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
+        .equilibrate_enable(false)
         .max_iter(100)
         .build()
         .unwrap_or_default()

@@ -22,7 +22,7 @@ mod signal;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use controller::{Controller, OpenLoop, Profile};
+use controller::{Controller, DecMpc, DecMpcTuning, OpenLoop, Profile};
 use models::{celsius_to_kelvin, Network, ProducerMode};
 use serde::Deserialize;
 
@@ -167,11 +167,13 @@ pub struct ProducerSpec {
 pub enum ControllerSpec {
     /// `"kind": "open_loop"`.
     OpenLoop(OpenLoopSpec),
+    /// `"kind": "decmpc"`.
+    DecMpc(DecMpcSpec),
 }
 
 impl ControllerSpec {
     /// The `kind` of every controller.
-    pub const KINDS: [&'static str; 1] = ["open_loop"];
+    pub const KINDS: [&'static str; 2] = ["open_loop", "decmpc"];
 }
 
 /// Reads `kind`, then the rest of the object as that kind's struct, with
@@ -205,6 +207,7 @@ impl<'de> Deserialize<'de> for ControllerSpec {
         };
         match kind.as_str() {
             "open_loop" => signal::from_value_tracked(value).map(ControllerSpec::OpenLoop),
+            "decmpc" => signal::from_value_tracked(value).map(ControllerSpec::DecMpc),
             other => Err(D::Error::custom(format!(
                 "at `kind`: unknown controller `{other}`: expected one of {kinds}"
             ))),
@@ -222,6 +225,17 @@ pub struct OpenLoopSpec {
     pub producer_flow_kg_s: Signal,
     /// Valve flow requests [kg/s]: one signal for all or by building.
     pub flow_requests_kg_s: PerBuilding<Signal>,
+}
+
+/// Every building alone ([`controller::DecMpc`], SPEC §3.2); the producer
+/// should be in reactive mode.
+#[derive(Debug, Clone, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DecMpcSpec {
+    /// Weights, horizon, discretization and SQP settings (paper Table IV by
+    /// default).
+    #[serde(default)]
+    pub tuning: DecMpcTuning,
 }
 
 /// Output options.
@@ -270,6 +284,8 @@ pub struct ProducerSettings {
 pub enum ControllerConfig {
     /// Scheduled set-points.
     OpenLoop(OpenLoop),
+    /// DecMPC with its tuning.
+    DecMpc(DecMpcTuning),
 }
 
 /// A loaded and checked scenario, in SI units.
@@ -470,6 +486,15 @@ impl Scenario {
                     flow_requests_kg_s,
                 })
             }
+            ControllerSpec::DecMpc(DecMpcSpec { tuning }) => {
+                tuning.validate().map_err(|why| ScenarioError::Invalid {
+                    file: path.to_owned(),
+                    field: "controller.tuning".to_owned(),
+                    value: why,
+                    expected: "valid DecMPC tuning".to_owned(),
+                })?;
+                ControllerConfig::DecMpc(*tuning)
+            }
         };
 
         Ok(Scenario {
@@ -509,10 +534,30 @@ impl Scenario {
     }
 
     /// A fresh controller for a run of this scenario.
-    pub fn build_controller(&self) -> Box<dyn Controller> {
-        match &self.controller {
+    pub fn build_controller(&self) -> Result<Box<dyn Controller>, ScenarioError> {
+        let invalid = |why: String| ScenarioError::Invalid {
+            file: self.path.clone(),
+            field: "controller".to_owned(),
+            value: why,
+            expected: "a controller that fits the network".to_owned(),
+        };
+        Ok(match &self.controller {
             ControllerConfig::OpenLoop(open_loop) => Box::new(open_loop.clone()),
-        }
+            ControllerConfig::DecMpc(tuning) => Box::new(
+                DecMpc::new(
+                    self.network.clone(),
+                    self.sample_time_s,
+                    self.ambient_k.clone(),
+                    self.setpoints_k.clone(),
+                    *tuning,
+                    (
+                        self.producer.initial_supply_temp_k,
+                        self.producer.initial_flow_kg_s,
+                    ),
+                )
+                .map_err(invalid)?,
+            ),
+        })
     }
 }
 
