@@ -1,84 +1,42 @@
-//! The SQP's quadratic subproblem on Clarabel, with a sparsity pattern
-//! built once and data updated in place between iterations.
+//! The SQP's quadratic subproblem, condensed onto the inputs and solved
+//! on Clarabel with a pattern built once and data updated in place.
 //!
-//! In the step Δ = z − z̄ (so that the objective's magnitude is that of
-//! the cost's change and Clarabel's relative tolerances mean something):
+//! In the step Δ = z − z̄, the linearized dynamics J_x Δx + J_u Δu = −r(z̄)
+//! fix the states: Δx = S Δu + s₀ with S = −J_x⁻¹ J_u, s₀ = −J_x⁻¹ r (J_x
+//! is block bidiagonal with invertible diagonal blocks I − T_s ∂f/∂x). With
+//! T = [S; I] and t = [s₀; 0], the full-space model ½ ΔᵀHΔ + gᵀΔ
+//! (H = diag(2w) + Σ y_i ∇²r_i, the Lagrangian Hessian) becomes
 //!
 //! ```text
-//! minimize    ½ Δᵀ P Δ + ∇cost(z̄)ᵀ Δ    P = diag(2 w) + H
-//! subject to  J Δ = −r(z̄)               (linearized dynamics, Zero cone)
-//!             E Δ = e − E z̄             (linear equalities, Zero cone)
-//!             ±Δ_i ≤ ±(bound_i − z̄_i)   (finite bounds, Nonnegative cone)
-//!             G Δ ≤ h − G z̄             (linear inequalities, Nonnegative cone)
+//! minimize    ½ Δuᵀ H_r Δu + g_rᵀ Δu      H_r = Tᵀ H T,  g_r = Tᵀ (H t + g)
+//! subject to  (E T) Δu = e − E (z̄ + t)                     (Zero cone)
+//!             ±(T Δu)_i ≤ ±(bound_i − z̄_i − t_i)            (Nonnegative)
+//!             (G T) Δu ≤ h − G (z̄ + t)                      (Nonnegative)
 //! ```
+//!
+//! H_r is the Hessian on the constraints' null space, the one second-order
+//! optimality is about: where it is indefinite its eigenvalues are raised
+//! to a small positive floor, so every QP is strictly convex and its step a
+//! descent direction, and near a minimizer (H_r positive definite) the
+//! step is the exact Newton step. The dynamics' multipliers, needed for
+//! the next curvature, follow from stationarity in the states:
+//! J_xᵀ y = −(H Δ + g + Aᵀ λ)_x.
 
 use clarabel::algebra::CscMatrix;
 use clarabel::solver::{
     DefaultSettings, DefaultSettingsBuilder, DefaultSolver, IPSolver, SolverStatus, SupportedConeT,
 };
+use nalgebra::{DMatrix, DVector};
 
-use super::problem::Horizon;
-
-/// A sparse matrix assembled from (row, column) entries in a fixed order;
-/// `positions[e]` is entry e's place in the CSC value array.
-#[derive(Debug, Clone)]
-struct Pattern {
-    matrix: CscMatrix<f64>,
-    positions: Vec<usize>,
-}
-
-impl Pattern {
-    fn new(rows: usize, cols: usize, entries: &[(usize, usize)]) -> Self {
-        let mut order: Vec<usize> = (0..entries.len()).collect();
-        order.sort_by_key(|&e| (entries[e].1, entries[e].0));
-        let mut colptr = vec![0usize; cols + 1];
-        let mut rowval = Vec::with_capacity(entries.len());
-        let mut positions = vec![0usize; entries.len()];
-        for (p, &e) in order.iter().enumerate() {
-            let (r, c) = entries[e];
-            colptr[c + 1] += 1;
-            rowval.push(r);
-            positions[e] = p;
-        }
-        for c in 0..cols {
-            colptr[c + 1] += colptr[c];
-        }
-        let nzval = vec![0.0; entries.len()];
-        Pattern {
-            matrix: CscMatrix::new(rows, cols, colptr, rowval, nzval),
-            positions,
-        }
-    }
-
-    fn set(&mut self, values: &[f64]) {
-        for (e, v) in values.iter().enumerate() {
-            self.matrix.nzval[self.positions[e]] = *v;
-        }
-    }
-}
-
-/// What identifies the structure of the QP: when it changes, the solver is
-/// rebuilt.
-#[derive(Debug, Clone, PartialEq)]
-struct Signature {
-    variables: usize,
-    jacobian: Vec<(usize, usize)>,
-    hessian: Vec<(usize, usize)>,
-    equalities: Vec<Vec<usize>>,
-    inequalities: Vec<Vec<usize>>,
-    lower: Vec<bool>,
-    upper: Vec<bool>,
-}
+use super::problem::{Horizon, LinearRow};
 
 /// The QP solution.
 #[derive(Debug, Clone)]
 pub(crate) struct QpSolution {
-    /// Primal solution z.
+    /// The new point z̄ + Δ.
     pub z: Vec<f64>,
-    /// Multipliers of the linearized dynamics rows.
+    /// Multipliers of the dynamics rows.
     pub dynamics_duals: Vec<f64>,
-    /// Multipliers of the remaining rows (equalities, bounds, inequalities).
-    pub other_duals: Vec<f64>,
     /// Clarabel's iterations.
     pub iterations: u32,
 }
@@ -88,28 +46,41 @@ pub(crate) struct QpSolution {
 #[error("QP not solved: {0}")]
 pub struct QpError(pub String);
 
-/// The persistent QP solver of one horizon structure.
-pub(crate) struct Qp {
-    signature: Signature,
-    a: Pattern,
-    /// Row of every entry of the non-dynamics part of A, for gradients.
-    other_rows: Vec<(usize, usize, f64)>,
-    dynamics_rows: usize,
-    /// Rows of the simple bounds.
-    bound_rows: std::ops::Range<usize>,
-    rows: usize,
-    solver: Option<DefaultSolver<f64>>,
-    p: Pattern,
-    cones: Vec<SupportedConeT<f64>>,
-    b_static: Vec<f64>,
+/// One constraint row of the condensed QP before condensing: a sparse row
+/// over z and its right-hand side, `a·z (= or ≤) rhs`.
+#[derive(Debug, Clone, PartialEq)]
+struct Row {
+    terms: Vec<(usize, f64)>,
+    rhs: f64,
 }
 
-impl std::fmt::Debug for Qp {
-    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Qp")
-            .field("rows", &self.rows)
-            .field("variables", &self.signature.variables)
-            .finish_non_exhaustive()
+/// The constraint rows of a horizon: equalities, then finite bounds
+/// (upper, lower per variable), then inequalities.
+fn rows(horizon: &Horizon) -> (Vec<Row>, usize) {
+    let mut rows: Vec<Row> = horizon.equalities.iter().map(row_of).collect();
+    let equalities = rows.len();
+    for i in 0..horizon.variable_count() {
+        if horizon.upper[i].is_finite() {
+            rows.push(Row {
+                terms: vec![(i, 1.0)],
+                rhs: horizon.upper[i],
+            });
+        }
+        if horizon.lower[i].is_finite() {
+            rows.push(Row {
+                terms: vec![(i, -1.0)],
+                rhs: -horizon.lower[i],
+            });
+        }
+    }
+    rows.extend(horizon.inequalities.iter().map(row_of));
+    (rows, equalities)
+}
+
+fn row_of(r: &LinearRow) -> Row {
+    Row {
+        terms: r.terms.clone(),
+        rhs: r.rhs,
     }
 }
 
@@ -128,238 +99,204 @@ fn settings() -> DefaultSettings<f64> {
         .unwrap_or_default()
 }
 
+/// The persistent condensed QP of one horizon structure: dense P (upper
+/// triangle) and dense A over the inputs, so the pattern depends only on
+/// the sizes and on which rows exist.
+pub(crate) struct Qp {
+    inputs: usize,
+    row_count: usize,
+    equalities: usize,
+    solver: Option<DefaultSolver<f64>>,
+}
+
+impl std::fmt::Debug for Qp {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Qp")
+            .field("inputs", &self.inputs)
+            .field("rows", &self.row_count)
+            .finish_non_exhaustive()
+    }
+}
+
+/// A dense CSC matrix with every entry stored (column-major), or only the
+/// upper triangle.
+fn dense_csc(
+    m: usize,
+    n: usize,
+    upper_only: bool,
+    value: impl Fn(usize, usize) -> f64,
+) -> CscMatrix<f64> {
+    let mut colptr = Vec::with_capacity(n + 1);
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    colptr.push(0);
+    for j in 0..n {
+        let last = if upper_only { (j + 1).min(m) } else { m };
+        for i in 0..last {
+            rowval.push(i);
+            nzval.push(value(i, j));
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(m, n, colptr, rowval, nzval)
+}
+
 impl Qp {
-    /// The QP of `horizon` with the dynamics Jacobian pattern `jacobian`
-    /// (entries (row, column), rows 0..dynamics_rows) and the strictly
-    /// upper-triangular pattern `hessian` of the Lagrangian's curvature.
-    pub fn new(
-        horizon: &Horizon,
-        dynamics_rows: usize,
-        jacobian: &[(usize, usize)],
-        hessian: &[(usize, usize)],
-    ) -> Self {
-        let n = horizon.variable_count();
-        let signature = Signature {
-            variables: n,
-            jacobian: jacobian.to_vec(),
-            hessian: hessian.to_vec(),
-            equalities: rows_pattern(&horizon.equalities),
-            inequalities: rows_pattern(&horizon.inequalities),
-            lower: horizon.lower.iter().map(|v| v.is_finite()).collect(),
-            upper: horizon.upper.iter().map(|v| v.is_finite()).collect(),
-        };
-        let mut entries = jacobian.to_vec();
-        let mut other_rows = Vec::new();
-        let mut row = dynamics_rows;
-        let mut b_static = Vec::new();
-        let push_row = |entries: &mut Vec<(usize, usize)>,
-                        other: &mut Vec<(usize, usize, f64)>,
-                        terms: &[(usize, f64)],
-                        row: usize| {
-            for (j, a) in terms {
-                entries.push((row, *j));
-                other.push((row, *j, *a));
-            }
-        };
-        for eq in &horizon.equalities {
-            push_row(&mut entries, &mut other_rows, &eq.terms, row);
-            b_static.push(eq.rhs);
-            row += 1;
-        }
-        let equality_rows = row;
-        let bounds_start = row;
-        for i in 0..n {
-            if horizon.upper[i].is_finite() {
-                push_row(&mut entries, &mut other_rows, &[(i, 1.0)], row);
-                b_static.push(horizon.upper[i]);
-                row += 1;
-            }
-            if horizon.lower[i].is_finite() {
-                push_row(&mut entries, &mut other_rows, &[(i, -1.0)], row);
-                b_static.push(-horizon.lower[i]);
-                row += 1;
-            }
-        }
-        let bound_rows = bounds_start..row;
-        for ineq in &horizon.inequalities {
-            push_row(&mut entries, &mut other_rows, &ineq.terms, row);
-            b_static.push(ineq.rhs);
-            row += 1;
-        }
-        let rows = row;
-        let mut a = Pattern::new(rows, n, &entries);
-        let mut values = vec![0.0; jacobian.len()];
-        values.extend(other_rows.iter().map(|(_, _, v)| *v));
-        a.set(&values);
-        let mut p_entries: Vec<(usize, usize)> = (0..n).map(|i| (i, i)).collect();
-        p_entries.extend_from_slice(hessian);
-        let p = Pattern::new(n, n, &p_entries);
-        let mut cones = vec![SupportedConeT::ZeroConeT(equality_rows)];
-        if rows > equality_rows {
-            cones.push(SupportedConeT::NonnegativeConeT(rows - equality_rows));
-        }
+    /// An empty QP; its solver is built at the first solve.
+    pub fn new() -> Self {
         Qp {
-            signature,
-            a,
-            other_rows,
-            dynamics_rows,
-            bound_rows,
-            rows,
+            inputs: 0,
+            row_count: 0,
+            equalities: 0,
             solver: None,
-            p,
-            cones,
-            b_static,
         }
     }
 
-    /// Whether this QP fits `horizon`, `jacobian` and `hessian` (else
-    /// build a new one).
-    pub fn fits(
-        &self,
-        horizon: &Horizon,
-        jacobian: &[(usize, usize)],
-        hessian: &[(usize, usize)],
-    ) -> bool {
-        self.signature.variables == horizon.variable_count()
-            && self.signature.jacobian == jacobian
-            && self.signature.hessian == hessian
-            && self.signature.equalities == rows_pattern(&horizon.equalities)
-            && self.signature.inequalities == rows_pattern(&horizon.inequalities)
-            && self
-                .signature
-                .lower
-                .iter()
-                .zip(&horizon.lower)
-                .all(|(f, v)| *f == v.is_finite())
-            && self
-                .signature
-                .upper
-                .iter()
-                .zip(&horizon.upper)
-                .all(|(f, v)| *f == v.is_finite())
-    }
-
-    /// Adds Aᵀ y of the linear equality and inequality rows (not the simple
-    /// bounds, whose multipliers the caller eliminates) to `grad`.
-    pub fn add_linear_rows_transposed(&self, duals: &[f64], grad: &mut [f64]) {
-        for (row, col, a) in &self.other_rows {
-            if !self.bound_rows.contains(row) {
-                grad[*col] += a * duals[row - self.dynamics_rows];
-            }
-        }
-    }
-
-    /// Solves the QP linearized at z̄ for the step: Jacobian values (in
-    /// pattern order), the residual r(z̄), the curvature H (diagonal, then
-    /// the `hessian` pattern's values). Returns z̄ + Δ.
+    /// Solves the QP at z̄. `jacobian` holds (row, column, value) entries of
+    /// ∂r/∂z, `residual` is r(z̄), `curvature` the Lagrangian curvature as
+    /// (a, b, h) entries (a ≤ b; off-diagonal ones count for both
+    /// triangles).
     pub fn solve(
         &mut self,
         horizon: &Horizon,
-        jacobian_values: &[f64],
+        jacobian: &[((usize, usize), f64)],
         residual: &[f64],
-        curvature: &[f64],
+        curvature: &[((usize, usize), f64)],
         z_bar: &[f64],
     ) -> Result<QpSolution, QpError> {
         let n = horizon.variable_count();
-        let mut p_values: Vec<f64> = horizon.weights.iter().map(|w| 2.0 * w).collect();
-        p_values.extend_from_slice(&curvature[n..]);
-        for (p, h) in p_values.iter_mut().zip(&curvature[..n]) {
-            *p += h;
-        }
-        let mut q = vec![0.0; n];
-        horizon.cost_gradient(z_bar, &mut q);
-        let mut b: Vec<f64> = residual.iter().map(|r| -r).collect();
-        let dot = |terms: &[(usize, f64)]| terms.iter().map(|(j, a)| a * z_bar[*j]).sum::<f64>();
-        let mut statics = Vec::with_capacity(self.b_static.len());
-        statics.extend(horizon.equalities.iter().map(|r| r.rhs - dot(&r.terms)));
-        for ((lo, hi), z) in horizon.lower.iter().zip(&horizon.upper).zip(z_bar) {
-            if hi.is_finite() {
-                statics.push(hi - z);
-            }
-            if lo.is_finite() {
-                statics.push(z - lo);
+        let nxs = horizon.steps * horizon.state_count();
+        let nus = n - nxs;
+        // Dense J = [J_x J_u] (states come first in z).
+        let mut jx = DMatrix::<f64>::zeros(nxs, nxs);
+        let mut ju = DMatrix::<f64>::zeros(nxs, nus);
+        for ((r, c), v) in jacobian {
+            if *c < nxs {
+                jx[(*r, *c)] += v;
+            } else {
+                ju[(*r, *c - nxs)] += v;
             }
         }
-        statics.extend(horizon.inequalities.iter().map(|r| r.rhs - dot(&r.terms)));
-        self.b_static = statics;
-        b.extend_from_slice(&self.b_static);
-        let others = other_values(horizon);
-        for (entry, v) in self.other_rows.iter_mut().zip(&others) {
-            entry.2 = *v;
+        let lu = jx.clone().lu();
+        let s = lu
+            .solve(&(-&ju))
+            .ok_or_else(|| QpError("singular dynamics Jacobian".to_owned()))?;
+        let s0 = lu
+            .solve(&(-DVector::from_column_slice(residual)))
+            .ok_or_else(|| QpError("singular dynamics Jacobian".to_owned()))?;
+        // T = [S; I], t = [s0; 0].
+        let mut t_mat = DMatrix::<f64>::zeros(n, nus);
+        t_mat.view_mut((0, 0), (nxs, nus)).copy_from(&s);
+        for j in 0..nus {
+            t_mat[(nxs + j, j)] = 1.0;
         }
-        let mut a_values = jacobian_values.to_vec();
-        a_values.extend(others);
-
-        // Values go into the CSC arrays through the patterns (entry order is
-        // not CSC order).
-        self.a.set(&a_values);
-        self.p.set(&p_values);
-        match self.solver.as_mut() {
-            Some(solver) => {
+        let mut t_vec = DVector::<f64>::zeros(n);
+        t_vec.rows_mut(0, nxs).copy_from(&s0);
+        // Full-space H and g.
+        let mut h = DMatrix::<f64>::zeros(n, n);
+        for i in 0..n {
+            h[(i, i)] = 2.0 * horizon.weights[i];
+        }
+        for ((a, b), v) in curvature {
+            h[(*a, *b)] += v;
+            if a != b {
+                h[(*b, *a)] += v;
+            }
+        }
+        let mut g = DVector::<f64>::zeros(n);
+        horizon.cost_gradient(z_bar, g.as_mut_slice());
+        let ht = &h * &t_mat;
+        let mut h_red = t_mat.transpose() * &ht;
+        let g_red = t_mat.transpose() * (&h * &t_vec + &g);
+        // Symmetrize and raise the eigenvalues to a floor where needed.
+        h_red = (&h_red + h_red.transpose()) * 0.5;
+        let eigen = nalgebra::SymmetricEigen::new(h_red.clone());
+        let top = eigen.eigenvalues.iter().fold(0.0f64, |m, l| m.max(l.abs()));
+        let floor = 1e-8 * (1.0 + top);
+        if eigen.eigenvalues.iter().any(|l| *l < floor) {
+            let raised = eigen.eigenvalues.map(|l| l.max(floor));
+            h_red = &eigen.eigenvectors
+                * DMatrix::from_diagonal(&raised)
+                * eigen.eigenvectors.transpose();
+        }
+        // Condensed rows: (a T) Δu (= or ≤) rhs − a (z̄ + t).
+        let (all_rows, equalities) = rows(horizon);
+        let m = all_rows.len();
+        let mut a_red = DMatrix::<f64>::zeros(m, nus);
+        let mut b = vec![0.0; m];
+        for (r, row) in all_rows.iter().enumerate() {
+            let mut rhs = row.rhs;
+            for (j, a) in &row.terms {
+                rhs -= a * (z_bar[*j] + t_vec[*j]);
+                for c in 0..nus {
+                    a_red[(r, c)] += a * t_mat[(*j, c)];
+                }
+            }
+            b[r] = rhs;
+        }
+        let p = dense_csc(nus, nus, true, |i, j| h_red[(i, j)]);
+        let a = dense_csc(m, nus, false, |i, j| a_red[(i, j)]);
+        let q: Vec<f64> = g_red.iter().copied().collect();
+        let fits = self.solver.is_some()
+            && self.inputs == nus
+            && self.row_count == m
+            && self.equalities == equalities;
+        if fits {
+            if let Some(solver) = self.solver.as_mut() {
                 solver
-                    .update_P(&self.p.matrix.nzval)
+                    .update_P(&p.nzval)
                     .and_then(|()| solver.update_q(&q))
-                    .and_then(|()| solver.update_A(&self.a.matrix.nzval))
+                    .and_then(|()| solver.update_A(&a.nzval))
                     .and_then(|()| solver.update_b(&b))
                     .map_err(|e| QpError(format!("data update: {e}")))?;
             }
-            None => {
-                let solver = DefaultSolver::new(
-                    &self.p.matrix,
-                    &q,
-                    &self.a.matrix,
-                    &b,
-                    &self.cones,
-                    settings(),
-                )
-                .map_err(|e| QpError(format!("setup: {e}")))?;
-                self.solver = Some(solver);
+        } else {
+            let mut cones = Vec::new();
+            if equalities > 0 {
+                cones.push(SupportedConeT::ZeroConeT(equalities));
             }
+            if m > equalities {
+                cones.push(SupportedConeT::NonnegativeConeT(m - equalities));
+            }
+            let solver = DefaultSolver::new(&p, &q, &a, &b, &cones, settings())
+                .map_err(|e| QpError(format!("setup: {e}")))?;
+            self.solver = Some(solver);
+            self.inputs = nus;
+            self.row_count = m;
+            self.equalities = equalities;
         }
         let solver = self
             .solver
             .as_mut()
             .ok_or_else(|| QpError("no solver".to_owned()))?;
         solver.solve();
-        let s = &solver.solution;
-        match s.status {
+        let sol = &solver.solution;
+        match sol.status {
             SolverStatus::Solved | SolverStatus::AlmostSolved => {}
             other => return Err(QpError(format!("{other:?}"))),
         }
-        if s.x.iter().any(|v| !v.is_finite()) {
+        if sol.x.iter().any(|v| !v.is_finite()) {
             return Err(QpError("non-finite solution".to_owned()));
         }
+        let du = DVector::from_column_slice(&sol.x);
+        let delta = &t_mat * &du + &t_vec;
+        // Multipliers of the dynamics: J_xᵀ y = −(H Δ + g + Aᵀ λ)_x.
+        let mut v = &h * &delta + &g;
+        for (row, lambda) in all_rows.iter().zip(&sol.z) {
+            for (j, a) in &row.terms {
+                v[*j] += a * lambda;
+            }
+        }
+        let y = jx
+            .transpose()
+            .lu()
+            .solve(&(-v.rows(0, nxs).into_owned()))
+            .map(|y| y.iter().copied().collect())
+            .unwrap_or_else(|| vec![0.0; nxs]);
         Ok(QpSolution {
-            z: s.x.iter().zip(z_bar).map(|(d, z)| z + d).collect(),
-            dynamics_duals: s.z[..self.dynamics_rows].to_vec(),
-            other_duals: s.z[self.dynamics_rows..self.rows].to_vec(),
-            iterations: s.iterations,
+            z: z_bar.iter().zip(delta.iter()).map(|(z, d)| z + d).collect(),
+            dynamics_duals: y,
+            iterations: sol.iterations,
         })
     }
-}
-
-fn rows_pattern(rows: &[super::problem::LinearRow]) -> Vec<Vec<usize>> {
-    rows.iter()
-        .map(|r| r.terms.iter().map(|(j, _)| *j).collect())
-        .collect()
-}
-
-/// Coefficients of the non-dynamics rows in pattern order.
-fn other_values(horizon: &Horizon) -> Vec<f64> {
-    let mut values = Vec::new();
-    for eq in &horizon.equalities {
-        values.extend(eq.terms.iter().map(|(_, a)| *a));
-    }
-    for i in 0..horizon.variable_count() {
-        if horizon.upper[i].is_finite() {
-            values.push(1.0);
-        }
-        if horizon.lower[i].is_finite() {
-            values.push(-1.0);
-        }
-    }
-    for ineq in &horizon.inequalities {
-        values.extend(ineq.terms.iter().map(|(_, a)| *a));
-    }
-    values
 }

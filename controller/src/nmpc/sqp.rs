@@ -95,7 +95,7 @@ pub struct SqpResult {
     pub qp_iterations: u32,
     /// Cost at z.
     pub cost: f64,
-    /// Stationarity residual at z (∞-norm, unscaled).
+    /// Size ‖Δ‖∞ of the last QP step (zero at a KKT point).
     pub stationarity: f64,
     /// Dynamics violation ‖r(z)‖∞.
     pub violation: f64,
@@ -347,28 +347,6 @@ fn roll_out(horizon: &Horizon, dynamics: &dyn Dynamics, z: &mut [f64]) {
     }
 }
 
-/// The KKT stationarity residual with the simple bounds' multipliers
-/// eliminated: for a variable at a bound only the wrong-signed part of the
-/// gradient counts, for a fixed variable nothing.
-fn projected_stationarity(horizon: &Horizon, z: &[f64], grad: &[f64]) -> f64 {
-    let mut worst = 0.0f64;
-    for (i, g) in grad.iter().enumerate() {
-        let (lo, hi) = (horizon.lower[i], horizon.upper[i]);
-        let near = |b: f64| (z[i] - b).abs() <= 1e-7 * (1.0 + b.abs());
-        let r = if lo == hi {
-            0.0
-        } else if lo.is_finite() && near(lo) {
-            (-g).max(0.0)
-        } else if hi.is_finite() && near(hi) {
-            g.max(0.0)
-        } else {
-            g.abs()
-        };
-        worst = worst.max(r);
-    }
-    worst
-}
-
 /// The dynamics residual r(z) alone.
 pub(crate) fn residual(horizon: &Horizon, dynamics: &dyn Dynamics, z: &[f64]) -> Vec<f64> {
     let nx = dynamics.state_count();
@@ -431,7 +409,7 @@ impl Sqp {
         settings: &SqpSettings,
     ) -> SqpResult {
         let n = horizon.variable_count();
-        // Start inside the bounds: the QP keeps later iterates there.
+        // Start inside the bounds and on the dynamics.
         let mut z: Vec<f64> = (0..n)
             .map(|i| {
                 z0.get(i)
@@ -446,71 +424,47 @@ impl Sqp {
         let mut qp_iterations = 0;
         let mut multipliers = vec![0.0; horizon.steps * dynamics.state_count()];
         let scale_r = 1.0 + inf_norm(&horizon.initial_state);
-        let mut stationarity = f64::INFINITY;
+        let mut step_norm = f64::INFINITY;
         let mut termination = Termination::MaxIterations;
         let mut iterations = 0;
+        let qp = self.qp.get_or_insert_with(Qp::new);
         while iterations < settings.max_iterations {
             iterations += 1;
             let lin = linearize(horizon, dynamics, &z, Some(&multipliers));
-            let qp = match self.qp.as_mut() {
-                Some(qp) if qp.fits(horizon, &lin.pattern, &lin.hessian_pattern) => qp,
-                _ => self.qp.insert(Qp::new(
-                    horizon,
-                    lin.residual.len(),
-                    &lin.pattern,
-                    &lin.hessian_pattern,
-                )),
-            };
-            // The exact Lagrangian Hessian first; it may be indefinite off
-            // the constraints' null space. If the QP fails or its step is no
-            // descent direction, the Gauss–Newton Hessian 2W (PSD) instead.
-            horizon.cost_gradient(&z, &mut grad);
-            let exact = qp.solve(horizon, &lin.values, &lin.residual, &lin.curvature, &z);
-            let z_scale = 1.0 + inf_norm(&z);
-            let feasible = inf_norm(&lin.residual) <= settings.tolerance * scale_r;
-            // A zero step certifies a KKT point: the QP at z̄ is stationary at z̄.
-            let is_zero = |s: &super::qp::QpSolution| {
-                feasible
-                    && s.z
-                        .iter()
-                        .zip(&z)
-                        .all(|(a, b)| (a - b).abs() <= settings.tolerance * z_scale)
-            };
-            let descent = |s: &super::qp::QpSolution| {
-                let slope: f64 = grad
-                    .iter()
-                    .zip(s.z.iter().zip(&z))
-                    .map(|(g, (a, b))| g * (a - b))
-                    .sum();
-                let mu = penalty.max(2.0 * inf_norm(&s.dynamics_duals) + 1.0);
-                slope - mu * one_norm(&lin.residual) < 0.0
-            };
-            let solution = match exact {
-                Ok(s) if is_zero(&s) || descent(&s) => s,
-                _ => {
-                    let mut gauss_newton = lin.curvature.clone();
-                    gauss_newton.iter_mut().for_each(|h| *h = 0.0);
-                    match qp.solve(horizon, &lin.values, &lin.residual, &gauss_newton, &z) {
-                        Ok(s) => s,
-                        Err(QpError(why)) => {
-                            termination = Termination::QpFailed(why);
-                            break;
-                        }
-                    }
+            let jacobian: Vec<((usize, usize), f64)> = lin
+                .pattern
+                .iter()
+                .copied()
+                .zip(lin.values.iter().copied())
+                .collect();
+            let curvature: Vec<((usize, usize), f64)> = lin
+                .hessian_pattern
+                .iter()
+                .copied()
+                .zip(lin.curvature[n..].iter().copied())
+                .collect();
+            let solution = match qp.solve(horizon, &jacobian, &lin.residual, &curvature, &z) {
+                Ok(s) => s,
+                Err(QpError(why)) => {
+                    termination = Termination::QpFailed(why);
+                    break;
                 }
             };
-            if is_zero(&solution) {
-                qp_iterations += solution.iterations;
-                multipliers = solution.dynamics_duals.clone();
-                stationarity = 0.0;
+            qp_iterations += solution.iterations;
+            multipliers = solution.dynamics_duals.clone();
+            let step: Vec<f64> = solution.z.iter().zip(&z).map(|(a, b)| a - b).collect();
+            step_norm = inf_norm(&step);
+            // A zero step certifies a KKT point: the QP at z̄ is stationary
+            // at z̄ with its multipliers.
+            let feasible = inf_norm(&lin.residual) <= settings.tolerance * scale_r;
+            if feasible && step_norm <= settings.tolerance * (1.0 + inf_norm(&z)) {
                 termination = Termination::Converged;
                 break;
             }
-            qp_iterations += solution.iterations;
-            let step: Vec<f64> = solution.z.iter().zip(&z).map(|(a, b)| a - b).collect();
             penalty = penalty.max(2.0 * inf_norm(&solution.dynamics_duals) + 1.0);
             let merit =
                 |v: &[f64]| horizon.cost(v) + penalty * one_norm(&residual(horizon, dynamics, v));
+            horizon.cost_gradient(&z, &mut grad);
             let slope: f64 = grad.iter().zip(&step).map(|(g, d)| g * d).sum::<f64>()
                 - penalty * one_norm(&lin.residual);
             let merit0 = merit(&z);
@@ -535,23 +489,6 @@ impl Sqp {
                 break;
             }
             z = trial;
-            multipliers = solution.dynamics_duals.clone();
-            // KKT residual at the new iterate with the QP's multipliers.
-            let lin_new = linearize(horizon, dynamics, &z, None);
-            horizon.cost_gradient(&z, &mut grad);
-            let grad_scale = 1.0 + inf_norm(&grad);
-            for ((row, col), a) in lin_new.pattern.iter().zip(&lin_new.values) {
-                grad[*col] += a * solution.dynamics_duals[*row];
-            }
-            qp.add_linear_rows_transposed(&solution.other_duals, &mut grad);
-            stationarity = projected_stationarity(horizon, &z, &grad);
-            let violation = inf_norm(&lin_new.residual);
-            if stationarity <= settings.tolerance * grad_scale
-                && violation <= settings.tolerance * scale_r
-            {
-                termination = Termination::Converged;
-                break;
-            }
         }
         let violation = inf_norm(&residual(horizon, dynamics, &z));
         SqpResult {
@@ -560,7 +497,7 @@ impl Sqp {
             termination,
             iterations,
             qp_iterations,
-            stationarity,
+            stationarity: step_norm,
             violation,
             multipliers,
         }
