@@ -8,45 +8,11 @@
 
 use std::fs;
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
 
 use cosim::{Scenario, ScenarioError};
 
-fn repo() -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
-}
-
-fn plant_library() -> PathBuf {
-    let profile = if cfg!(debug_assertions) {
-        "debug"
-    } else {
-        "release"
-    };
-    let path = repo().join("target").join(profile).join("libplant_fmu.so");
-    assert!(
-        path.is_file(),
-        "{} is missing: run `cargo build --workspace{}` first",
-        path.display(),
-        if cfg!(debug_assertions) {
-            ""
-        } else {
-            " --release"
-        }
-    );
-    path
-}
-
-fn dhn(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dhn"))
-        .args(args)
-        .env(cosim::PLANT_LIBRARY_ENV, plant_library())
-        .output()
-        .expect("dhn runs")
-}
-
-fn text(bytes: &[u8]) -> String {
-    String::from_utf8_lossy(bytes).into_owned()
-}
+mod common;
+use common::{dhn, repo, text};
 
 fn open_loop_24h() -> PathBuf {
     repo().join("scenarios/open-loop/24h.json")
