@@ -7,17 +7,24 @@
 //!   schedules): controllers see them exactly over their horizon.
 //! * [`OpenLoop`] — scheduled set-points, no feedback.
 //!
-//! The building NMPC, DecMPC and DMPC/ADMM implement [`Controller`] too.
+//! * [`DecMpc`] — every building alone (SPEC §3.2).
+//! * [`Dmpc`] — buildings coordinated by ADMM (SPEC §3.3), module [`dmpc`].
+//! * [`Cmpc`] — one NLP over the network (SPEC §3.4), also the oracle
+//!   [`CentralizedProblem`] that tests ADMM.
 #![forbid(unsafe_code)]
 
 mod building;
+mod cmpc;
 mod decmpc;
+pub mod dmpc;
 pub mod nmpc;
 mod open_loop;
 mod profile;
 
 pub use building::{termination_code, BuildingInstance, BuildingSolution, DecMpcTuning};
+pub use cmpc::{CentralizedProblem, Cmpc, CmpcSolution, OracleGap};
 pub use decmpc::DecMpc;
+pub use dmpc::{AdmmSettings, Dmpc, DmpcTuning};
 pub use open_loop::OpenLoop;
 pub use profile::{Profile, ProfileError};
 

@@ -7,6 +7,7 @@
 //! NAME=VALUE]... [--out FILE.csv]` runs any FMI 2.0 Co-Simulation FMU at
 //! a fixed step.
 
+use std::io::Write as _;
 use std::path::PathBuf;
 use std::process::ExitCode;
 
@@ -139,8 +140,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
         }
         Command::Solve { instance } => {
             let report = cosim::solve_instance(&instance)?;
-            println!("{}", serde_json::to_string_pretty(&report)?);
-            Ok(())
+            let json = serde_json::to_string_pretty(&report)?;
+            // A closed pipe (`dhn solve … | head`) is not an error.
+            match writeln!(std::io::stdout(), "{json}") {
+                Err(e) if e.kind() == std::io::ErrorKind::BrokenPipe => Ok(()),
+                other => other.context("cannot write the solution to stdout"),
+            }
         }
         Command::Simulate {
             fmu,

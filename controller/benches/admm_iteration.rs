@@ -1,0 +1,81 @@
+//! One ADMM iteration of the paper's three-building network (SPEC §3.3):
+//! three warm-started subproblem solves in Gauss–Seidel order and the
+//! multiplier update, from the state recorded after four closed-loop steps
+//! of the scarcity scenario (SPEC §5.3).
+//!
+//! Each measured iteration continues from the previous one's plans and
+//! multipliers (near the step's converged point), so it is the cost of a
+//! late ADMM iteration; early iterations of a step take more SQP steps.
+
+use controller::{Controller, Dmpc, DmpcTuning, Measurement, Profile};
+use criterion::{criterion_group, criterion_main, Criterion};
+use models::{Inputs, Network, Plant, Segment, Stepper};
+
+const C: f64 = 273.15;
+
+fn recorded() -> Dmpc {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/networks/paper-3.json"
+    );
+    let network = Network::from_file(path.as_ref()).expect("paper network");
+    let plant = Plant::new(network.clone()).expect("plant");
+    let l = plant.layout();
+    let mut x = plant.uniform_state(C + 50.0, C + 16.0);
+    for (i, t) in [15.0, 16.0, 17.0].iter().enumerate() {
+        x[l.at(i, Segment::Building)] = C + t;
+        x[l.at(i, Segment::R)] = C + 30.0;
+    }
+    x[l.bypass()] = C + 30.0;
+    let mut ctrl = Dmpc::new(
+        network,
+        900.0,
+        Profile::constant(C - 5.0),
+        vec![Profile::constant(C + 18.0); 3],
+        DmpcTuning::default(),
+        (C + 50.0, 15.0),
+    )
+    .expect("controller");
+    let mut applied = Inputs {
+        ambient_temp_k: C - 5.0,
+        supply_temp_set_k: C + 50.0,
+        producer_flow_set_kg_s: 15.0,
+        flow_requests_kg_s: vec![0.0; 3],
+    };
+    let mut stepper = Stepper::new();
+    for k in 0..5 {
+        let q = plant.quantities(&x, &applied);
+        let m = Measurement {
+            time_s: k as f64 * 900.0,
+            temps_k: x.clone(),
+            supply_temp_k: q.supply_temp_k,
+            producer_flow_kg_s: q.flows.producer_kg_s,
+            user_flows_kg_s: q.flows.user_kg_s.clone(),
+            bypass_flow_kg_s: q.flows.bypass_kg_s,
+        };
+        let d = ctrl.decide(&m).expect("decision");
+        applied.supply_temp_set_k = d.supply_temp_set_k;
+        applied.producer_flow_set_kg_s = d.producer_flow_set_kg_s;
+        applied.flow_requests_kg_s = d.flow_requests_kg_s;
+        if k < 4 {
+            stepper.step(&plant, &mut x, &applied, 900.0).expect("step");
+        }
+    }
+    ctrl
+}
+
+fn bench_iteration(c: &mut Criterion) {
+    let mut ctrl = recorded();
+    c.bench_function("admm iteration, 3 buildings (warm)", |b| {
+        b.iter(|| ctrl.extra_admm_iteration().expect("iteration"))
+    });
+    let report = ctrl.extra_admm_iteration().expect("iteration");
+    eprintln!(
+        "last iteration: {:?}, SQP iterations per building {:?}",
+        report.last(),
+        report.sqp_iterations
+    );
+}
+
+criterion_group!(benches, bench_iteration);
+criterion_main!(benches);

@@ -1,0 +1,411 @@
+//! CMPC (SPEC §3.4): one NLP over the whole network, the sum of the
+//! buildings' DMPC costs without ADMM terms, solved by the same SQP.
+//!
+//! The network model is the buildings' DMPC models stacked: states
+//! x = [x_A, x_B, …], inputs u = [u_A, u_B, …], each block advanced by its
+//! own building's model, so no heat balance is written again. The coupling
+//! copies of SPEC §3.3's table become linear equalities, for every edge
+//! and k = 0..K−1:
+//!
+//! ```text
+//! ṁ_O,u(k) = ṁ_F,d(k),  T_F,u(k+1) = T_in,d(k),  ṁ_next,u(k) = ṁ_R,d(k),  T_next,u(k) = T_R,d(k+1)
+//! ```
+//!
+//! Bounds, mass balances and the producer's rate limits are the
+//! buildings' own. Besides the controller, [`CentralizedProblem`] is the
+//! oracle that tests ADMM: the centralized cost of a DMPC plan and a CMPC
+//! solve started from it.
+
+use models::Network;
+
+use crate::building::termination_code;
+use crate::dmpc::{
+    cold_starts, first_moves, local_data, BuildingProblem, DmpcTuning, LocalData, LocalModel, Side,
+    Snapshot,
+};
+use crate::nmpc::{Dynamics, Horizon, LinearRow, Sqp, SqpResult, SqpSettings, Termination};
+use crate::{Controller, ControllerError, Decision, Measurement, Profile};
+
+/// The buildings' models side by side.
+#[derive(Debug, Clone)]
+struct NetworkModel {
+    models: Vec<LocalModel>,
+    x_offsets: Vec<usize>,
+    u_offsets: Vec<usize>,
+    states: usize,
+    inputs: usize,
+}
+
+impl Dynamics for NetworkModel {
+    fn state_count(&self) -> usize {
+        self.states
+    }
+
+    fn input_count(&self) -> usize {
+        self.inputs
+    }
+
+    fn rate(&self, k: usize, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        for (i, m) in self.models.iter().enumerate() {
+            let (xo, uo) = (self.x_offsets[i], self.u_offsets[i]);
+            let (nx, nu) = (m.state_count(), m.input_count());
+            m.rate(k, &x[xo..xo + nx], &u[uo..uo + nu], &mut dx[xo..xo + nx]);
+        }
+    }
+}
+
+/// The centralized NLP of a network.
+#[derive(Debug, Clone)]
+pub struct CentralizedProblem {
+    problems: Vec<BuildingProblem>,
+    x_offsets: Vec<usize>,
+    u_offsets: Vec<usize>,
+    steps: usize,
+    sample_time_s: f64,
+}
+
+/// The outcome of a CMPC solve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CmpcSolution {
+    /// The SQP's result on the stacked variables.
+    pub sqp: SqpResult,
+    /// The plan split into the buildings' plans.
+    pub plans: Vec<Vec<f64>>,
+}
+
+/// A DMPC plan against CMPC started from it.
+#[derive(Debug, Clone, PartialEq)]
+pub struct OracleGap {
+    /// Centralized cost of the DMPC plan.
+    pub dmpc_cost: f64,
+    /// Cost of the CMPC plan.
+    pub cmpc_cost: f64,
+    /// (dmpc − cmpc) / dmpc: how much cheaper CMPC found (≤ 0: nothing).
+    pub relative_gap: f64,
+    /// The CMPC solve's status.
+    pub termination: Termination,
+    /// Largest violation of the linear equalities (couplings, mass
+    /// balances) in the DMPC plan.
+    pub coupling_violation: f64,
+    /// The same in the CMPC plan.
+    pub cmpc_coupling_violation: f64,
+}
+
+/// Largest violation of `h`'s linear equalities at `z`.
+fn equality_violation(h: &Horizon, z: &[f64]) -> f64 {
+    h.equalities
+        .iter()
+        .map(|row| (row.terms.iter().map(|(j, a)| a * z[*j]).sum::<f64>() - row.rhs).abs())
+        .fold(0.0, f64::max)
+}
+
+impl CentralizedProblem {
+    /// The centralized problem of `network` with `tuning` (its ADMM part
+    /// unused).
+    pub fn new(network: &Network, sample_time_s: f64, tuning: DmpcTuning) -> Result<Self, String> {
+        tuning.validate()?;
+        network.validate().map_err(|e| e.to_string())?;
+        let problems: Vec<BuildingProblem> = (0..network.building_count())
+            .map(|i| BuildingProblem::new(network, i, sample_time_s, tuning))
+            .collect();
+        let offsets = |f: fn(&BuildingProblem) -> usize| {
+            let mut acc = 0;
+            problems
+                .iter()
+                .map(|p| {
+                    let at = acc;
+                    acc += f(p);
+                    at
+                })
+                .collect::<Vec<_>>()
+        };
+        Ok(CentralizedProblem {
+            x_offsets: offsets(|p| p.role.state_count()),
+            u_offsets: offsets(|p| p.role.input_count()),
+            problems,
+            steps: tuning.horizon_steps,
+            sample_time_s,
+        })
+    }
+
+    fn sizes(&self) -> (usize, usize) {
+        let last = self.problems.len() - 1;
+        let r = self.problems[last].role;
+        (
+            self.x_offsets[last] + r.state_count(),
+            self.u_offsets[last] + r.input_count(),
+        )
+    }
+
+    /// Global index of building `i`'s local variable `local`.
+    fn global(&self, h: &Horizon, i: usize, local: usize) -> usize {
+        let r = self.problems[i].role;
+        let (nx, nu) = (r.state_count(), r.input_count());
+        if local < self.steps * nx {
+            h.state(local / nx + 1, self.x_offsets[i] + local % nx)
+        } else {
+            let j = local - self.steps * nx;
+            h.input(j / nu, self.u_offsets[i] + j % nu)
+        }
+    }
+
+    fn check(&self, locals: &[LocalData]) -> Result<(), String> {
+        if locals.len() != self.problems.len() {
+            return Err(format!(
+                "{} local data for {} buildings",
+                locals.len(),
+                self.problems.len()
+            ));
+        }
+        self.problems
+            .iter()
+            .zip(locals)
+            .try_for_each(|(p, l)| p.check(l))
+    }
+
+    fn build(&self, locals: &[LocalData]) -> (NetworkModel, Horizon) {
+        let (nx, nu) = self.sizes();
+        let x0: Vec<f64> = locals.iter().flat_map(|l| l.measured_k.clone()).collect();
+        let mut h = Horizon::new(self.steps, self.sample_time_s, nx, nu, x0);
+        let mut models = Vec::with_capacity(self.problems.len());
+        for (i, (p, l)) in self.problems.iter().zip(locals).enumerate() {
+            let (model, local) = p.base(l);
+            h.discretization = local.discretization;
+            for v in 0..local.variable_count() {
+                let g = self.global(&h, i, v);
+                h.weights[g] = local.weights[v];
+                h.references[g] = local.references[v];
+                h.linear[g] = local.linear[v];
+                h.lower[g] = local.lower[v];
+                h.upper[g] = local.upper[v];
+            }
+            let remap = |row: &LinearRow| LinearRow {
+                terms: row
+                    .terms
+                    .iter()
+                    .map(|(v, a)| (self.global(&h, i, *v), *a))
+                    .collect(),
+                rhs: row.rhs,
+            };
+            let equalities: Vec<LinearRow> = local.equalities.iter().map(remap).collect();
+            let inequalities: Vec<LinearRow> = local.inequalities.iter().map(remap).collect();
+            h.equalities.extend(equalities);
+            h.inequalities.extend(inequalities);
+            models.push(model);
+        }
+        for e in 0..self.problems.len().saturating_sub(1) {
+            let ups = self.problems[e].coupling_indices(Side::Downstream);
+            let downs = self.problems[e + 1].coupling_indices(Side::Upstream);
+            for (up, down) in ups.iter().zip(&downs) {
+                for (a, b) in up.iter().zip(down) {
+                    let row = LinearRow {
+                        terms: vec![
+                            (self.global(&h, e, *a), 1.0),
+                            (self.global(&h, e + 1, *b), -1.0),
+                        ],
+                        rhs: 0.0,
+                    };
+                    h.equalities.push(row);
+                }
+            }
+        }
+        let model = NetworkModel {
+            models,
+            x_offsets: self.x_offsets.clone(),
+            u_offsets: self.u_offsets.clone(),
+            states: nx,
+            inputs: nu,
+        };
+        (model, h)
+    }
+
+    /// The buildings' plans as one stacked z.
+    pub fn stack(&self, plans: &[Vec<f64>]) -> Vec<f64> {
+        let (nx, nu) = self.sizes();
+        let h = Horizon::new(self.steps, self.sample_time_s, nx, nu, vec![0.0; nx]);
+        let mut z = vec![0.0; h.variable_count()];
+        for (i, plan) in plans.iter().enumerate() {
+            for (v, value) in plan.iter().enumerate() {
+                z[self.global(&h, i, v)] = *value;
+            }
+        }
+        z
+    }
+
+    /// A stacked z split into the buildings' plans.
+    pub fn split(&self, z: &[f64]) -> Vec<Vec<f64>> {
+        let (nx, nu) = self.sizes();
+        let h = Horizon::new(self.steps, self.sample_time_s, nx, nu, vec![0.0; nx]);
+        self.problems
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                let r = p.role;
+                let n = self.steps * (r.state_count() + r.input_count());
+                (0..n).map(|v| z[self.global(&h, i, v)]).collect()
+            })
+            .collect()
+    }
+
+    /// The centralized cost (the sum of the buildings' costs, no ADMM
+    /// terms) of the buildings' plans, and the largest violation of the
+    /// coupling equalities.
+    pub fn cost(&self, snapshot: &Snapshot) -> Result<(f64, f64), String> {
+        self.check(&snapshot.locals)?;
+        let (_, h) = self.build(&snapshot.locals);
+        let z = self.stack(&snapshot.plans);
+        Ok((h.cost(&z), equality_violation(&h, &z)))
+    }
+
+    /// Solves the centralized NLP for `locals` from the plans `start`.
+    pub fn solve(
+        &self,
+        sqp: &mut Sqp,
+        locals: &[LocalData],
+        start: &[Vec<f64>],
+        settings: &SqpSettings,
+    ) -> Result<CmpcSolution, String> {
+        self.check(locals)?;
+        let (model, h) = self.build(locals);
+        let result = sqp.solve(&h, &model, &self.stack(start), settings);
+        Ok(CmpcSolution {
+            plans: self.split(&result.z),
+            sqp: result,
+        })
+    }
+
+    /// The oracle of SPEC §3.4: the centralized cost of a DMPC plan against
+    /// a CMPC solve started from it.
+    pub fn oracle(&self, snapshot: &Snapshot, settings: &SqpSettings) -> Result<OracleGap, String> {
+        let (dmpc_cost, coupling_violation) = self.cost(snapshot)?;
+        let solved = self.solve(&mut Sqp::new(), &snapshot.locals, &snapshot.plans, settings)?;
+        let cmpc_cost = solved.sqp.cost;
+        let (_, h) = self.build(&snapshot.locals);
+        let cmpc_coupling_violation = equality_violation(&h, &solved.sqp.z);
+        Ok(OracleGap {
+            dmpc_cost,
+            cmpc_cost,
+            relative_gap: (dmpc_cost - cmpc_cost) / dmpc_cost.abs().max(f64::MIN_POSITIVE),
+            termination: solved.sqp.termination,
+            coupling_violation,
+            cmpc_coupling_violation,
+        })
+    }
+}
+
+/// The centralized controller.
+#[derive(Debug)]
+pub struct Cmpc {
+    network: Network,
+    problem: CentralizedProblem,
+    sample_time_s: f64,
+    ambient_k: Profile,
+    setpoints_k: Vec<Profile>,
+    tuning: DmpcTuning,
+    sqp: Sqp,
+    plans: Option<Vec<Vec<f64>>>,
+    producer_applied: (f64, f64),
+}
+
+impl Cmpc {
+    /// A CMPC for `network` sampled every `sample_time_s` [s], with the
+    /// same arguments as [`crate::Dmpc::new`] (the ADMM settings unused).
+    pub fn new(
+        network: Network,
+        sample_time_s: f64,
+        ambient_k: Profile,
+        setpoints_k: Vec<Profile>,
+        tuning: DmpcTuning,
+        initial_producer: (f64, f64),
+    ) -> Result<Self, String> {
+        let problem = CentralizedProblem::new(&network, sample_time_s, tuning)?;
+        let n = network.building_count();
+        if setpoints_k.len() != n {
+            return Err(format!(
+                "{} set-point profiles for {n} buildings",
+                setpoints_k.len()
+            ));
+        }
+        if !(initial_producer.0.is_finite() && initial_producer.1.is_finite()) {
+            return Err(format!(
+                "initial producer set-points {initial_producer:?}: expected finite numbers"
+            ));
+        }
+        Ok(Cmpc {
+            network,
+            problem,
+            sample_time_s,
+            ambient_k,
+            setpoints_k,
+            tuning,
+            sqp: Sqp::new(),
+            plans: None,
+            producer_applied: initial_producer,
+        })
+    }
+}
+
+impl Controller for Cmpc {
+    fn name(&self) -> &str {
+        "cmpc"
+    }
+
+    fn diagnostic_names(&self) -> Vec<String> {
+        ["status", "sqp_iterations", "fallback", "plan_cost"]
+            .map(str::to_owned)
+            .to_vec()
+    }
+
+    fn decide(&mut self, m: &Measurement) -> Result<Decision, ControllerError> {
+        let locals = local_data(
+            &self.network,
+            self.sample_time_s,
+            self.tuning.horizon_steps,
+            &self.ambient_k,
+            &self.setpoints_k,
+            m,
+            self.producer_applied,
+        )?;
+        let problems = &self.problem.problems;
+        let previous: Vec<Vec<f64>> = match &self.plans {
+            Some(plans) => problems
+                .iter()
+                .zip(plans)
+                .map(|(p, z)| p.shifted(z))
+                .collect(),
+            None => {
+                let starts = cold_starts(&locals, self.producer_applied);
+                problems
+                    .iter()
+                    .zip(&locals)
+                    .zip(&starts)
+                    .map(|((p, l), s)| p.cold_start(l, s))
+                    .collect()
+            }
+        };
+        let solved = self
+            .problem
+            .solve(&mut self.sqp, &locals, &previous, &self.tuning.sqp)
+            .map_err(ControllerError::Measurement)?;
+        let failed = matches!(solved.sqp.termination, Termination::QpFailed(_))
+            || solved.sqp.z.iter().any(|v| !v.is_finite());
+        let plans = if failed { previous } else { solved.plans };
+        let refs: Vec<&BuildingProblem> = problems.iter().collect();
+        let slices: Vec<&[f64]> = plans.iter().map(Vec::as_slice).collect();
+        let (t_hp, m_hp, flows) = first_moves(&refs, &slices);
+        self.producer_applied = (t_hp, m_hp);
+        let plan_cost = if failed { f64::NAN } else { solved.sqp.cost };
+        self.plans = Some(plans);
+        Ok(Decision {
+            supply_temp_set_k: t_hp,
+            producer_flow_set_kg_s: m_hp,
+            flow_requests_kg_s: flows,
+            diagnostics: vec![
+                termination_code(&solved.sqp.termination),
+                solved.sqp.iterations as f64,
+                if failed { 1.0 } else { 0.0 },
+                plan_cost,
+            ],
+        })
+    }
+}

@@ -1,0 +1,278 @@
+//! ADMM over a line of buildings (SPEC §3.3, paper Alg. 1): a
+//! Gauss–Seidel sweep A, B, C, … of the subproblems, each with its
+//! predecessor's copies of this iteration and its successor's of the
+//! previous one, then λ ← λ + α r on every edge, r = x_u − x_d.
+//!
+//! Stopping and penalty adaptation per class (temperatures, flows) with
+//! p = 2 K (N − 1) entries each:
+//!
+//! ```text
+//! primal  ‖r‖₂ ≤ √p ε_abs + ε_rel max(‖x_u‖₂, ‖x_d‖₂)
+//! dual    s = δ ‖x_d − x_d,prev‖₂ ≤ √p ε_dual + ε_dual,rel ‖λ‖₂
+//! ```
+//!
+//! (or the paper's Σ_edges ‖r‖₂ ≤ bound, primal only). Residual balancing
+//! compares r̂ = ‖r‖/ε_pri with ŝ = s/ε_dual.
+
+use serde::{Deserialize, Serialize};
+
+use super::subproblem::{Agent, Class, Coupling, LocalData, Message, Penalties, Side};
+use super::tuning::{AdmmSettings, DualStep, Stopping};
+use crate::nmpc::{SqpSettings, Termination};
+
+/// Residuals and penalties after one ADMM iteration.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct IterationRecord {
+    /// Iteration number, from 1.
+    pub iteration: usize,
+    /// Primal residual ‖r_T‖₂ [K].
+    pub primal_temp_k: f64,
+    /// Primal residual ‖r_ṁ‖₂ [kg/s].
+    pub primal_flow_kg_s: f64,
+    /// Dual residual s_T.
+    pub dual_temp: f64,
+    /// Dual residual s_ṁ.
+    pub dual_flow: f64,
+    /// δ_T used in this iteration.
+    pub penalty_temp: f64,
+    /// δ_ṁ used in this iteration.
+    pub penalty_flow: f64,
+}
+
+/// Why ADMM stopped.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum AdmmTermination {
+    /// The stopping rule was met before i_max.
+    Converged,
+    /// i_max iterations were done.
+    MaxIterations,
+}
+
+/// One time step of ADMM.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AdmmReport {
+    /// Why it stopped.
+    pub termination: AdmmTermination,
+    /// Every iteration's residuals and penalties.
+    pub history: Vec<IterationRecord>,
+    /// The final SQP status of every building.
+    pub subproblems: Vec<Termination>,
+    /// SQP iterations of every building, summed over the ADMM iterations.
+    pub sqp_iterations: Vec<usize>,
+}
+
+impl AdmmReport {
+    /// ADMM iterations done.
+    pub fn iterations(&self) -> usize {
+        self.history.len()
+    }
+
+    /// The last iteration's record.
+    pub fn last(&self) -> Option<&IterationRecord> {
+        self.history.last()
+    }
+}
+
+/// The coordinator's ADMM state: one multiplier set per edge and the
+/// penalties, both carried from one time step to the next.
+#[derive(Debug, Clone)]
+pub struct Admm {
+    settings: AdmmSettings,
+    penalties: Penalties,
+    duals: Vec<Coupling>,
+}
+
+fn norm(v: f64) -> f64 {
+    v.sqrt()
+}
+
+impl Admm {
+    /// ADMM for `edges` edges over `steps` steps, λ = 0.
+    pub fn new(settings: AdmmSettings, edges: usize, steps: usize) -> Self {
+        Admm {
+            penalties: Penalties {
+                temp: settings.penalty_temp,
+                flow: settings.penalty_flow,
+            },
+            duals: vec![Coupling::zeros(steps); edges],
+            settings,
+        }
+    }
+
+    /// The current penalties.
+    pub fn penalties(&self) -> Penalties {
+        self.penalties
+    }
+
+    /// The multipliers of every edge.
+    pub fn duals(&self) -> &[Coupling] {
+        &self.duals
+    }
+
+    /// Shifts the multipliers by one step (warm start).
+    pub fn shift(&mut self) {
+        self.duals.iter_mut().for_each(Coupling::shift);
+    }
+
+    /// Runs ADMM from the agents' current plans until the stopping rule
+    /// holds or i_max iterations are done.
+    pub fn run(
+        &mut self,
+        agents: &mut [Agent],
+        locals: &[LocalData],
+        sqp: &SqpSettings,
+    ) -> AdmmReport {
+        self.run_limited(agents, locals, sqp, self.settings.max_iterations)
+    }
+
+    /// [`Admm::run`] with at most `limit` iterations.
+    pub fn run_limited(
+        &mut self,
+        agents: &mut [Agent],
+        locals: &[LocalData],
+        sqp: &SqpSettings,
+        limit: usize,
+    ) -> AdmmReport {
+        let n = agents.len();
+        let edges = n.saturating_sub(1);
+        let steps = self.duals.first().map_or(0, |d| d.supply_flow_kg_s.len());
+        let p = (2 * steps * edges) as f64;
+        // Latest copies on each edge: upstream side (of building e) and
+        // downstream side (of building e + 1).
+        let mut ups: Vec<Coupling> = (0..edges)
+            .map(|e| agents[e].shared(Side::Downstream))
+            .collect();
+        let mut downs: Vec<Coupling> = (0..edges)
+            .map(|e| agents[e + 1].shared(Side::Upstream))
+            .collect();
+        let mut history = Vec::new();
+        let mut subproblems = vec![Termination::Converged; n];
+        let mut sqp_iterations = vec![0; n];
+        let mut previous_primal = [f64::INFINITY; 2];
+        let mut termination = AdmmTermination::MaxIterations;
+        for iteration in 1..=limit {
+            let penalties = self.penalties;
+            let mut change = vec![Coupling::zeros(steps); edges];
+            for i in 0..n {
+                let from_upstream = (i > 0).then(|| Message {
+                    shared: ups[i - 1].clone(),
+                    duals: self.duals[i - 1].clone(),
+                });
+                let from_downstream = (i + 1 < n).then(|| Message {
+                    shared: downs[i].clone(),
+                    duals: self.duals[i].clone(),
+                });
+                let solved = agents[i].solve(
+                    &locals[i],
+                    from_upstream.as_ref(),
+                    from_downstream.as_ref(),
+                    penalties,
+                    sqp,
+                );
+                sqp_iterations[i] += solved.iterations;
+                subproblems[i] = solved.termination;
+                if i > 0 {
+                    let new = agents[i].shared(Side::Upstream);
+                    change[i - 1] = new.minus(&downs[i - 1]);
+                    downs[i - 1] = new;
+                }
+                if i + 1 < n {
+                    ups[i] = agents[i].shared(Side::Downstream);
+                }
+            }
+            let residuals: Vec<Coupling> =
+                ups.iter().zip(&downs).map(|(u, d)| u.minus(d)).collect();
+            for (dual, r) in self.duals.iter_mut().zip(&residuals) {
+                dual.add_scaled(r, |c| match self.settings.dual_step {
+                    DualStep::Penalty => penalties.of(c),
+                    DualStep::Fixed { temp, flow } => match c {
+                        Class::Temperature => temp,
+                        Class::Flow => flow,
+                    },
+                });
+            }
+            let sum = |v: &[Coupling], c: Class| v.iter().map(|x| x.squared_norm(c)).sum::<f64>();
+            let classes = [Class::Temperature, Class::Flow];
+            let primal = classes.map(|c| norm(sum(&residuals, c)));
+            let dual = classes.map(|c| penalties.of(c) * norm(sum(&change, c)));
+            history.push(IterationRecord {
+                iteration,
+                primal_temp_k: primal[0],
+                primal_flow_kg_s: primal[1],
+                dual_temp: dual[0],
+                dual_flow: dual[1],
+                penalty_temp: penalties.temp,
+                penalty_flow: penalties.flow,
+            });
+            let (met, scales) = match self.settings.stopping {
+                Stopping::PrimalDual {
+                    abs_temp_k,
+                    abs_flow_kg_s,
+                    rel_temp,
+                    rel_flow,
+                    dual_abs,
+                    dual_rel,
+                } => {
+                    let mut met = true;
+                    let mut scales = [(1.0, 1.0); 2];
+                    for (j, c) in classes.iter().enumerate() {
+                        let (abs, rel) = match c {
+                            Class::Temperature => (abs_temp_k, rel_temp),
+                            Class::Flow => (abs_flow_kg_s, rel_flow),
+                        };
+                        let eps_pri =
+                            p.sqrt() * abs + rel * norm(sum(&ups, *c)).max(norm(sum(&downs, *c)));
+                        let eps_dual = p.sqrt() * dual_abs + dual_rel * norm(sum(&self.duals, *c));
+                        met &= primal[j] <= eps_pri && dual[j] <= eps_dual;
+                        scales[j] = (eps_pri, eps_dual);
+                    }
+                    (met, scales)
+                }
+                Stopping::PrimalSum { temp_k, flow_kg_s } => {
+                    let edge_sum = |c: Class| {
+                        residuals
+                            .iter()
+                            .map(|r| norm(r.squared_norm(c)))
+                            .sum::<f64>()
+                    };
+                    let met = edge_sum(Class::Temperature) <= temp_k
+                        && edge_sum(Class::Flow) <= flow_kg_s;
+                    (met, [(temp_k, 1.0), (flow_kg_s, 1.0)])
+                }
+            };
+            if met {
+                termination = AdmmTermination::Converged;
+                break;
+            }
+            if let Some(b) = self.settings.balancing {
+                let initial = [self.settings.penalty_temp, self.settings.penalty_flow];
+                for (j, c) in classes.iter().enumerate() {
+                    let (eps_pri, eps_dual) = scales[j];
+                    let (r_hat, s_hat) = (primal[j] / eps_pri, dual[j] / eps_dual);
+                    let stalled = primal[j] > eps_pri && primal[j] >= b.stall * previous_primal[j];
+                    let factor = if r_hat > b.mu * s_hat || stalled {
+                        b.tau
+                    } else if s_hat > b.mu * r_hat {
+                        1.0 / b.tau
+                    } else {
+                        1.0
+                    };
+                    let delta =
+                        (penalties.of(*c) * factor).clamp(initial[j] / b.cap, initial[j] * b.cap);
+                    match c {
+                        Class::Temperature => self.penalties.temp = delta,
+                        Class::Flow => self.penalties.flow = delta,
+                    }
+                }
+            }
+            previous_primal = primal;
+        }
+        AdmmReport {
+            termination,
+            history,
+            subproblems,
+            sqp_iterations,
+        }
+    }
+}

@@ -1,0 +1,345 @@
+//! DMPC (SPEC §3.3): every building solves its own NMPC over its own
+//! segments with local copies of the coupled quantities, and ADMM makes
+//! the copies agree. The producer runs in setpoint mode: its supply
+//! temperature and flow are the first building's T_in and ṁ_F plan.
+//!
+//! Privacy shows in the structure: an [`Agent`] holds one building's data
+//! and is handed only its own [`LocalData`] and its neighbours'
+//! [`Message`]s; [`Admm`] moves messages and multipliers along the edges.
+//! [`Dmpc`] plays the part of the plant's measurement system and the
+//! producer: it hands each building its own measurement and applies the
+//! first moves.
+
+mod admm;
+mod subproblem;
+mod tuning;
+
+pub use admm::{Admm, AdmmReport, AdmmTermination, IterationRecord};
+pub use subproblem::{
+    Agent, AgentSolve, Class, Coupling, LocalData, Message, Penalties, Role, Side,
+};
+pub use tuning::{
+    AdmmSettings, Balancing, DmpcTuning, DmpcWeights, DualStep, RateLimits, Stopping,
+};
+
+pub(crate) use subproblem::{BuildingProblem, ColdStart, LocalModel, M_F, M_U, T_IN};
+
+use models::{Network, Segment, StateLayout};
+
+use crate::building::termination_code;
+use crate::nmpc::Termination;
+use crate::{Controller, ControllerError, Decision, Measurement, Profile};
+
+/// What the buildings knew and planned at one decision: enough to rebuild
+/// the centralized problem from the same state (the CMPC oracle).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Snapshot {
+    /// Every building's local data.
+    pub locals: Vec<LocalData>,
+    /// Every building's plan z = [x_1..x_K, u_0..u_{K−1}].
+    pub plans: Vec<Vec<f64>>,
+}
+
+/// The per-building data of a measurement, ambient and set-point profiles
+/// over the horizon: what the plant's sensors and the forecast give each
+/// building (shared by DMPC and CMPC).
+pub(crate) fn local_data(
+    network: &Network,
+    sample_time_s: f64,
+    steps: usize,
+    ambient_k: &Profile,
+    setpoints_k: &[Profile],
+    m: &Measurement,
+    producer_applied: (f64, f64),
+) -> Result<Vec<LocalData>, ControllerError> {
+    let n = network.building_count();
+    let layout = StateLayout::new(n);
+    if m.temps_k.len() != layout.len() {
+        return Err(ControllerError::Measurement(format!(
+            "{} temperatures measured, expected {}",
+            m.temps_k.len(),
+            layout.len()
+        )));
+    }
+    if let Some(bad) = m.temps_k.iter().find(|v| !v.is_finite()) {
+        return Err(ControllerError::Measurement(format!(
+            "temperature {bad}: expected finite numbers"
+        )));
+    }
+    let at = |j: usize| m.time_s + j as f64 * sample_time_s;
+    let ambient: Vec<f64> = (0..=steps).map(|j| ambient_k.value_at(at(j))).collect();
+    Ok((0..n)
+        .map(|i| {
+            let mut measured: Vec<f64> = Segment::ALL
+                .iter()
+                .map(|s| m.temps_k[layout.at(i, *s)])
+                .collect();
+            if i + 1 == n {
+                measured.push(m.temps_k[layout.bypass()]);
+            }
+            LocalData {
+                measured_k: measured,
+                ambient_k: ambient.clone(),
+                setpoint_k: (1..=steps)
+                    .map(|j| setpoints_k[i].value_at(at(j)))
+                    .collect(),
+                producer_applied: (i == 0).then_some(producer_applied),
+            }
+        })
+        .collect())
+}
+
+/// The t = 0 guesses of every building (SPEC §3.3): every user 1 kg/s, no
+/// bypass flow, states held, neighbour temperatures from the measurements.
+pub(crate) fn cold_starts(locals: &[LocalData], producer_applied: (f64, f64)) -> Vec<ColdStart> {
+    let n = locals.len();
+    (0..n)
+        .map(|i| ColdStart {
+            inflow_kg_s: (n - i) as f64,
+            outflow_kg_s: (n - i - 1) as f64,
+            inlet_temp_k: if i == 0 {
+                producer_applied.0
+            } else {
+                locals[i - 1].measured_k[0]
+            },
+            next_temp_k: locals.get(i + 1).map_or(0.0, |l| l.measured_k[5]),
+        })
+        .collect()
+}
+
+/// The producer set-points and valve requests of the plans' first moves,
+/// clamped to their bounds.
+pub(crate) fn first_moves(problems: &[&BuildingProblem], plans: &[&[f64]]) -> (f64, f64, Vec<f64>) {
+    let first = problems[0];
+    let (lo, hi) = first.producer_temp_range_k();
+    let t_hp = first.input_of(plans[0], 0, T_IN).clamp(lo, hi);
+    let m_hp = first
+        .input_of(plans[0], 0, M_F)
+        .clamp(0.0, first.producer_max_flow_kg_s());
+    let flows = problems
+        .iter()
+        .zip(plans)
+        .map(|(p, z)| p.input_of(z, 0, M_U).clamp(0.0, p.max_user_flow_kg_s()))
+        .collect();
+    (t_hp, m_hp, flows)
+}
+
+/// The distributed controller.
+#[derive(Debug)]
+pub struct Dmpc {
+    network: Network,
+    sample_time_s: f64,
+    ambient_k: Profile,
+    setpoints_k: Vec<Profile>,
+    tuning: DmpcTuning,
+    agents: Vec<Agent>,
+    admm: Admm,
+    producer_applied: (f64, f64),
+    started: bool,
+    last_report: Option<AdmmReport>,
+    last_snapshot: Option<Snapshot>,
+}
+
+impl Dmpc {
+    /// A DMPC for `network` sampled every `sample_time_s` [s], knowing the
+    /// ambient temperature and every building's set-point exactly [K];
+    /// `initial_producer` = (T_HP [K], ṁ_HP [kg/s]) the producer was set to
+    /// before t = 0 (the rate limits' first reference).
+    pub fn new(
+        network: Network,
+        sample_time_s: f64,
+        ambient_k: Profile,
+        setpoints_k: Vec<Profile>,
+        tuning: DmpcTuning,
+        initial_producer: (f64, f64),
+    ) -> Result<Self, String> {
+        tuning.validate()?;
+        network.validate().map_err(|e| e.to_string())?;
+        let n = network.building_count();
+        if setpoints_k.len() != n {
+            return Err(format!(
+                "{} set-point profiles for {n} buildings",
+                setpoints_k.len()
+            ));
+        }
+        if !(sample_time_s.is_finite() && sample_time_s > 0.0) {
+            return Err(format!("sample time {sample_time_s} s: expected > 0"));
+        }
+        if !(initial_producer.0.is_finite() && initial_producer.1.is_finite()) {
+            return Err(format!(
+                "initial producer set-points {initial_producer:?}: expected finite numbers"
+            ));
+        }
+        let agents = (0..n)
+            .map(|i| Agent::new(BuildingProblem::new(&network, i, sample_time_s, tuning)))
+            .collect();
+        Ok(Dmpc {
+            admm: Admm::new(tuning.admm, n - 1, tuning.horizon_steps),
+            network,
+            sample_time_s,
+            ambient_k,
+            setpoints_k,
+            tuning,
+            agents,
+            producer_applied: initial_producer,
+            started: false,
+            last_report: None,
+            last_snapshot: None,
+        })
+    }
+
+    /// The ADMM report of the last decision (the per-iteration history is
+    /// what `admm.csv` holds).
+    pub fn last_report(&self) -> Option<&AdmmReport> {
+        self.last_report.as_ref()
+    }
+
+    /// The local data and plans of the last decision (for the CMPC oracle).
+    pub fn last_snapshot(&self) -> Option<&Snapshot> {
+        self.last_snapshot.as_ref()
+    }
+
+    /// The tuning.
+    pub fn tuning(&self) -> &DmpcTuning {
+        &self.tuning
+    }
+
+    /// One more ADMM iteration (a Gauss–Seidel sweep and the multiplier
+    /// update) on the last decision's problem, from its plans, multipliers
+    /// and penalties, which it updates (for benchmarks and studies; the
+    /// decision already made is unchanged).
+    pub fn extra_admm_iteration(&mut self) -> Result<AdmmReport, String> {
+        let snapshot = self
+            .last_snapshot
+            .as_ref()
+            .ok_or_else(|| "no decision made yet".to_owned())?;
+        Ok(self
+            .admm
+            .run_limited(&mut self.agents, &snapshot.locals, &self.tuning.sqp, 1))
+    }
+
+    /// The current ADMM penalties (carried across time steps).
+    pub fn penalties(&self) -> Penalties {
+        self.admm.penalties()
+    }
+}
+
+impl Controller for Dmpc {
+    fn name(&self) -> &str {
+        "dmpc"
+    }
+
+    fn diagnostic_names(&self) -> Vec<String> {
+        let mut names: Vec<String> = [
+            "admm.iterations",
+            "admm.converged",
+            "admm.r_T",
+            "admm.r_m",
+            "admm.s_T",
+            "admm.s_m",
+            "admm.delta_T",
+            "admm.delta_m",
+            "fallback",
+            "plan_cost",
+        ]
+        .map(str::to_owned)
+        .to_vec();
+        for b in &self.network.buildings {
+            names.push(format!("{}.status", b.name));
+            names.push(format!("{}.sqp_iterations", b.name));
+        }
+        names
+    }
+
+    fn decide(&mut self, m: &Measurement) -> Result<Decision, ControllerError> {
+        let k = self.tuning.horizon_steps;
+        let locals = local_data(
+            &self.network,
+            self.sample_time_s,
+            k,
+            &self.ambient_k,
+            &self.setpoints_k,
+            m,
+            self.producer_applied,
+        )?;
+        for (agent, local) in self.agents.iter().zip(&locals) {
+            agent
+                .problem
+                .check(local)
+                .map_err(ControllerError::Measurement)?;
+        }
+        // The warm start, and what stands in if this step fails.
+        let previous: Vec<Vec<f64>> = if self.started {
+            self.admm.shift();
+            self.agents
+                .iter()
+                .map(|a| a.problem.shifted(&a.plan))
+                .collect()
+        } else {
+            let starts = cold_starts(&locals, self.producer_applied);
+            self.agents
+                .iter()
+                .zip(&locals)
+                .zip(&starts)
+                .map(|((a, l), s)| a.problem.cold_start(l, s))
+                .collect()
+        };
+        for (agent, plan) in self.agents.iter_mut().zip(&previous) {
+            agent.plan = plan.clone();
+        }
+        let report = self.admm.run(&mut self.agents, &locals, &self.tuning.sqp);
+        let failed = report
+            .subproblems
+            .iter()
+            .any(|t| matches!(t, Termination::QpFailed(_)));
+        if failed {
+            for (agent, plan) in self.agents.iter_mut().zip(&previous) {
+                agent.plan = plan.clone();
+            }
+        }
+        self.started = true;
+        let problems: Vec<&BuildingProblem> = self.agents.iter().map(|a| &a.problem).collect();
+        let plans: Vec<&[f64]> = self.agents.iter().map(|a| a.plan.as_slice()).collect();
+        let (t_hp, m_hp, flows) = first_moves(&problems, &plans);
+        self.producer_applied = (t_hp, m_hp);
+        let plan_cost: f64 = self
+            .agents
+            .iter()
+            .zip(&locals)
+            .map(|(a, l)| a.problem.base(l).1.cost(&a.plan))
+            .sum();
+        let last = report.last().copied();
+        let pick = |f: fn(&IterationRecord) -> f64| last.as_ref().map_or(f64::NAN, f);
+        let mut diagnostics = vec![
+            report.iterations() as f64,
+            if report.termination == AdmmTermination::Converged {
+                1.0
+            } else {
+                0.0
+            },
+            pick(|r| r.primal_temp_k),
+            pick(|r| r.primal_flow_kg_s),
+            pick(|r| r.dual_temp),
+            pick(|r| r.dual_flow),
+            pick(|r| r.penalty_temp),
+            pick(|r| r.penalty_flow),
+            if failed { 1.0 } else { 0.0 },
+            plan_cost,
+        ];
+        for (t, it) in report.subproblems.iter().zip(&report.sqp_iterations) {
+            diagnostics.push(termination_code(t));
+            diagnostics.push(*it as f64);
+        }
+        self.last_snapshot = Some(Snapshot {
+            plans: self.agents.iter().map(|a| a.plan.clone()).collect(),
+            locals,
+        });
+        self.last_report = Some(report);
+        Ok(Decision {
+            supply_temp_set_k: t_hp,
+            producer_flow_set_kg_s: m_hp,
+            flow_requests_kg_s: flows,
+            diagnostics,
+        })
+    }
+}

@@ -1,0 +1,936 @@
+//! One building's DMPC subproblem (SPEC §3.3) and the agent that solves
+//! it with nothing but its own data and its neighbours' messages.
+//!
+//! States x = [T_F, T_S1, T_S2, T_b, T_S3, T_R] (+ T_B for the last
+//! building). Inputs u = [ṁ_U, T_in, ṁ_F, ṁ_O, ṁ_R, ṁ_next, T_next]; the
+//! last building has no successor: its ṁ_O is the bypass flow ṁ_B (which is
+//! also its ṁ_next) and T_next is its own state T_B, so u = [ṁ_U, T_in, ṁ_F,
+//! ṁ_B, ṁ_R]. For the first building T_in, ṁ_F are the producer's set-points
+//! T_HP, ṁ_HP. The heat balances are [`BuildingCoefficients::rates`] (and
+//! the bypass [`Volume`]), with
+//!
+//! ```text
+//! inlet = (ṁ_F, T_in), next = (ṁ_next, T_next), ṁ_F = ṁ_U + ṁ_O, ṁ_R = ṁ_U + ṁ_next
+//! ```
+//!
+//! (the mass balances are linear equalities of the horizon). Cost over the
+//! horizon (states k = 1..K against T_set, T_amb at t_0 + k T_s; inputs
+//! k = 0..K−1):
+//!
+//! ```text
+//! Q_d (T_b − T_set)² + Σ_{p ∈ F, S1, S3, R} Q_loss,p G_p (T_p − T_amb)² + R_U ṁ_U² (+ R_B ṁ_B²)
+//! ```
+//!
+//! plus, in ADMM, λᵀ r + δ/2 ‖r‖² of every coupling pair the building is
+//! part of, with r = x_u − x_d and the neighbour's copy held.
+
+use models::hydraulics::max_user_flow_kg_s;
+use models::thermal::{Inflow, Volume};
+use models::{Building, BuildingCoefficients, BuildingFlows, Network, SegmentTemps, Water};
+use serde::{Deserialize, Serialize};
+
+use super::tuning::DmpcTuning;
+use crate::nmpc::{Dynamics, Horizon, LinearRow, Sqp, SqpSettings, Termination};
+
+/// State indices.
+pub(crate) const F: usize = 0;
+const S1: usize = 1;
+const B_MASS: usize = 3;
+const S3: usize = 4;
+pub(crate) const R: usize = 5;
+/// T_B of the last building.
+const BYPASS: usize = 6;
+/// Input indices.
+pub(crate) const M_U: usize = 0;
+pub(crate) const T_IN: usize = 1;
+pub(crate) const M_F: usize = 2;
+pub(crate) const M_O: usize = 3;
+pub(crate) const M_R: usize = 4;
+const M_NEXT: usize = 5;
+const T_NEXT: usize = 6;
+
+/// A building's place in the line, derived from its position.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+pub struct Role {
+    /// Next to the producer: T_in, ṁ_F are the producer's set-points.
+    pub first: bool,
+    /// At the far end: owns the bypass; ṁ_next = ṁ_O = ṁ_B, T_next = T_B.
+    pub last: bool,
+}
+
+impl Role {
+    /// The role of building `index` in a line of `buildings`.
+    pub fn of(index: usize, buildings: usize) -> Self {
+        Role {
+            first: index == 0,
+            last: index + 1 == buildings,
+        }
+    }
+
+    /// Number of states.
+    pub fn state_count(self) -> usize {
+        if self.last {
+            7
+        } else {
+            6
+        }
+    }
+
+    /// Number of inputs.
+    pub fn input_count(self) -> usize {
+        if self.last {
+            5
+        } else {
+            7
+        }
+    }
+
+    /// Input index of ṁ_next.
+    fn next_flow(self) -> usize {
+        if self.last {
+            M_O
+        } else {
+            M_NEXT
+        }
+    }
+}
+
+/// The coupled quantities of one edge (upstream u → downstream d) over the
+/// horizon, k = 0..K−1, in the order of SPEC §3.3's table. On the upstream
+/// side they are ṁ_O(k), T_F(k+1), ṁ_next(k), T_next(k); on the downstream
+/// side ṁ_F(k), T_in(k), ṁ_R(k), T_R(k+1).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Coupling {
+    /// Supply flow across the edge [kg/s].
+    pub supply_flow_kg_s: Vec<f64>,
+    /// Supply temperature across the edge [K].
+    pub supply_temp_k: Vec<f64>,
+    /// Return flow across the edge [kg/s].
+    pub return_flow_kg_s: Vec<f64>,
+    /// Return temperature across the edge [K].
+    pub return_temp_k: Vec<f64>,
+}
+
+/// Class of a coupled quantity: one penalty and one stopping test each.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Class {
+    /// Temperatures [K].
+    Temperature,
+    /// Mass flows [kg/s].
+    Flow,
+}
+
+impl Coupling {
+    /// The classes of the four quantities, in field order.
+    pub const CLASSES: [Class; 4] = [
+        Class::Flow,
+        Class::Temperature,
+        Class::Flow,
+        Class::Temperature,
+    ];
+
+    /// All four quantities zero over `steps` steps.
+    pub fn zeros(steps: usize) -> Self {
+        Coupling::from_array(std::array::from_fn(|_| vec![0.0; steps]))
+    }
+
+    /// The quantities in field order.
+    pub fn as_array(&self) -> [&Vec<f64>; 4] {
+        [
+            &self.supply_flow_kg_s,
+            &self.supply_temp_k,
+            &self.return_flow_kg_s,
+            &self.return_temp_k,
+        ]
+    }
+
+    fn as_array_mut(&mut self) -> [&mut Vec<f64>; 4] {
+        [
+            &mut self.supply_flow_kg_s,
+            &mut self.supply_temp_k,
+            &mut self.return_flow_kg_s,
+            &mut self.return_temp_k,
+        ]
+    }
+
+    /// From the quantities in field order.
+    pub fn from_array([a, b, c, d]: [Vec<f64>; 4]) -> Self {
+        Coupling {
+            supply_flow_kg_s: a,
+            supply_temp_k: b,
+            return_flow_kg_s: c,
+            return_temp_k: d,
+        }
+    }
+
+    /// Element-wise `self − other` (the residual r = x_u − x_d).
+    pub fn minus(&self, other: &Coupling) -> Coupling {
+        let (a, b) = (self.as_array(), other.as_array());
+        Coupling::from_array(std::array::from_fn(|q| {
+            a[q].iter().zip(b[q]).map(|(x, y)| x - y).collect()
+        }))
+    }
+
+    /// `self += step(class) · r`, element-wise.
+    pub fn add_scaled(&mut self, r: &Coupling, step: impl Fn(Class) -> f64) {
+        let r = r.as_array();
+        for (q, v) in self.as_array_mut().into_iter().enumerate() {
+            let a = step(Coupling::CLASSES[q]);
+            v.iter_mut().zip(r[q]).for_each(|(x, d)| *x += a * d);
+        }
+    }
+
+    /// Σ of squares of the entries of `class`.
+    pub fn squared_norm(&self, class: Class) -> f64 {
+        self.as_array()
+            .iter()
+            .zip(Coupling::CLASSES)
+            .filter(|(_, c)| *c == class)
+            .flat_map(|(v, _)| v.iter())
+            .map(|x| x * x)
+            .sum()
+    }
+
+    /// Drops the first step and repeats the last (warm start).
+    pub fn shift(&mut self) {
+        for v in self.as_array_mut() {
+            if let Some(&last) = v.last() {
+                v.remove(0);
+                v.push(last);
+            }
+        }
+    }
+}
+
+/// What one building receives from a neighbour in an ADMM iteration: the
+/// neighbour's copies of the edge's coupled quantities and the edge's
+/// multipliers. Nothing else crosses between buildings.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Message {
+    /// The neighbour's latest copies.
+    pub shared: Coupling,
+    /// The edge's multipliers λ (one per pair, residual x_u − x_d).
+    pub duals: Coupling,
+}
+
+/// Which edge of a building: the one to its predecessor (the building is
+/// the downstream side there) or to its successor (upstream side).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Side {
+    /// The edge to the predecessor.
+    Upstream,
+    /// The edge to the successor.
+    Downstream,
+}
+
+/// What a building knows at t_0: its own measurement and the known
+/// signals over its horizon.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct LocalData {
+    /// Measured T_F, T_S1, T_S2, T_b, T_S3, T_R (+ T_B for the last) [K].
+    pub measured_k: Vec<f64>,
+    /// T_amb(t_0 + k T_s), k = 0..=K [K].
+    pub ambient_k: Vec<f64>,
+    /// T_set(t_0 + k T_s), k = 1..=K [K].
+    pub setpoint_k: Vec<f64>,
+    /// The producer's set-points applied over the previous interval
+    /// (T_HP [K], ṁ_HP [kg/s]): the first building's rate limits.
+    pub producer_applied: Option<(f64, f64)>,
+}
+
+/// The t = 0 guess (SPEC §3.3): every user 1 kg/s, no bypass flow, states
+/// held, neighbour temperatures from the measurements.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct ColdStart {
+    /// ṁ_F [kg/s].
+    pub inflow_kg_s: f64,
+    /// ṁ_O [kg/s].
+    pub outflow_kg_s: f64,
+    /// T_in: the predecessor's measured T_F, or the applied T_HP [K].
+    pub inlet_temp_k: f64,
+    /// T_next: the successor's measured T_R (unused for the last) [K].
+    pub next_temp_k: f64,
+}
+
+/// The prediction model of one building: §1.3 for its own segments, the
+/// coupling copies as inputs.
+#[derive(Debug, Clone)]
+pub(crate) struct LocalModel {
+    role: Role,
+    coefficients: BuildingCoefficients,
+    bypass: Volume,
+    specific_heat: f64,
+    ambient_k: Vec<f64>,
+}
+
+impl Dynamics for LocalModel {
+    fn state_count(&self) -> usize {
+        self.role.state_count()
+    }
+
+    fn input_count(&self) -> usize {
+        self.role.input_count()
+    }
+
+    fn rate(&self, k: usize, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        let amb = self.ambient_k[k];
+        let inflow = |m: f64, t: f64| Inflow {
+            mass_flow_kg_s: m,
+            temp_k: t,
+        };
+        let temps = SegmentTemps {
+            supply_k: x[F],
+            service_supply_k: x[S1],
+            exchanger_k: x[2],
+            building_k: x[B_MASS],
+            service_return_k: x[S3],
+            return_k: x[R],
+        };
+        let next_temp = if self.role.last { x[BYPASS] } else { u[T_NEXT] };
+        let flows = BuildingFlows {
+            supply_kg_s: u[M_F],
+            user_kg_s: u[M_U],
+            return_kg_s: u[M_R],
+            inlet: inflow(u[M_F], u[T_IN]),
+            next: inflow(u[self.role.next_flow()], next_temp),
+        };
+        let rates = self
+            .coefficients
+            .rates(self.specific_heat, &temps, &flows, amb)
+            .as_array();
+        dx[..6].copy_from_slice(&rates);
+        if self.role.last {
+            let m_b = u[M_O];
+            dx[BYPASS] = self.bypass.rate(
+                self.specific_heat,
+                &[inflow(m_b, x[F])],
+                m_b,
+                x[BYPASS],
+                amb,
+            );
+        }
+    }
+}
+
+/// One building's problem data: its own building, its role, the tuning;
+/// for the first the producer's bounds, for the last the bypass pipe.
+#[derive(Debug, Clone)]
+pub(crate) struct BuildingProblem {
+    pub role: Role,
+    water: Water,
+    building: Building,
+    bypass: Volume,
+    max_user_flow_kg_s: f64,
+    producer_temp_k: (f64, f64),
+    producer_max_flow_kg_s: f64,
+    sample_time_s: f64,
+    tuning: DmpcTuning,
+}
+
+impl BuildingProblem {
+    /// Building `index` of `network` (the network is read once here; the
+    /// problem keeps only what the building owns).
+    pub fn new(network: &Network, index: usize, sample_time_s: f64, tuning: DmpcTuning) -> Self {
+        let role = Role::of(index, network.building_count());
+        let building = network.buildings[index].clone();
+        let p = &network.producer;
+        BuildingProblem {
+            role,
+            water: network.water,
+            max_user_flow_kg_s: max_user_flow_kg_s(&network.water, &building),
+            building,
+            bypass: Volume::of_pipe(&network.water, &network.bypass),
+            producer_temp_k: (p.min_supply_temp_k, p.max_supply_temp_k),
+            producer_max_flow_kg_s: p.max_flow_kg_s,
+            sample_time_s,
+            tuning,
+        }
+    }
+
+    /// ṁ_U^max [kg/s].
+    pub fn max_user_flow_kg_s(&self) -> f64 {
+        self.max_user_flow_kg_s
+    }
+
+    /// The producer's supply temperature range [K].
+    pub fn producer_temp_range_k(&self) -> (f64, f64) {
+        self.producer_temp_k
+    }
+
+    /// The producer's flow limit [kg/s].
+    pub fn producer_max_flow_kg_s(&self) -> f64 {
+        self.producer_max_flow_kg_s
+    }
+
+    fn steps(&self) -> usize {
+        self.tuning.horizon_steps
+    }
+
+    /// Checks that `local` fits this building.
+    pub fn check(&self, local: &LocalData) -> Result<(), String> {
+        let k = self.steps();
+        let name = &self.building.name;
+        if local.measured_k.len() != self.role.state_count() {
+            return Err(format!(
+                "building {name}: {} measured temperatures, expected {}",
+                local.measured_k.len(),
+                self.role.state_count()
+            ));
+        }
+        if local.ambient_k.len() != k + 1 || local.setpoint_k.len() != k {
+            return Err(format!(
+                "building {name}: {} ambient and {} set-point values, expected {} and {k}",
+                local.ambient_k.len(),
+                local.setpoint_k.len(),
+                k + 1
+            ));
+        }
+        if self.role.first && local.producer_applied.is_none() {
+            return Err(format!(
+                "building {name}: the first building needs the applied producer set-points"
+            ));
+        }
+        let applied = local
+            .producer_applied
+            .map(|(a, b)| [a, b])
+            .unwrap_or([0.0; 2]);
+        let values = local
+            .measured_k
+            .iter()
+            .chain(&local.ambient_k)
+            .chain(&local.setpoint_k)
+            .chain(&applied);
+        if let Some(bad) = values.into_iter().find(|v| !v.is_finite()) {
+            return Err(format!(
+                "building {name}: value {bad}, expected finite numbers"
+            ));
+        }
+        Ok(())
+    }
+
+    /// The model and the horizon NLP without ADMM terms (what CMPC sums).
+    pub fn base(&self, local: &LocalData) -> (LocalModel, Horizon) {
+        let role = self.role;
+        let (nx, nu, k) = (role.state_count(), role.input_count(), self.steps());
+        let model = LocalModel {
+            role,
+            coefficients: BuildingCoefficients::new(&self.water, &self.building),
+            bypass: self.bypass,
+            specific_heat: self.water.specific_heat_j_kg_k,
+            ambient_k: local.ambient_k[..k].to_vec(),
+        };
+        let mut h = Horizon::new(k, self.sample_time_s, nx, nu, local.measured_k.clone());
+        h.discretization = self.tuning.discretization;
+        let w = &self.tuning.weights;
+        let c = &model.coefficients;
+        let state = |step: usize, i: usize| (step - 1) * nx + i;
+        let input = |step: usize, j: usize| k * nx + step * nu + j;
+        let losses = [
+            (F, w.loss_supply * c.supply.conductance_w_k),
+            (S1, w.loss_service_supply * c.service_supply.conductance_w_k),
+            (S3, w.loss_service_return * c.service_return.conductance_w_k),
+            (R, w.loss_return * c.ret.conductance_w_k),
+        ];
+        for step in 1..=k {
+            for i in 0..nx {
+                h.lower[state(step, i)] = 0.0;
+            }
+            let b = state(step, B_MASS);
+            h.weights[b] = w.comfort;
+            h.references[b] = local.setpoint_k[step - 1];
+            for (i, weight) in losses {
+                let s = state(step, i);
+                h.weights[s] = weight;
+                h.references[s] = local.ambient_k[step];
+            }
+        }
+        for step in 0..k {
+            for j in 0..nu {
+                h.lower[input(step, j)] = 0.0;
+            }
+            let u = input(step, M_U);
+            h.weights[u] = w.user_flow;
+            h.upper[u] = self.max_user_flow_kg_s;
+            if role.last {
+                h.weights[input(step, M_O)] = w.bypass_flow;
+            }
+            if role.first {
+                let (lo, hi) = self.producer_temp_k;
+                h.lower[input(step, T_IN)] = lo;
+                h.upper[input(step, T_IN)] = hi;
+                h.upper[input(step, M_F)] = self.producer_max_flow_kg_s;
+            }
+            // ṁ_F = ṁ_U + ṁ_O and ṁ_R = ṁ_U + ṁ_next.
+            let at = |j| input(step, j);
+            h.equalities.push(LinearRow {
+                terms: vec![(at(M_F), 1.0), (at(M_U), -1.0), (at(M_O), -1.0)],
+                rhs: 0.0,
+            });
+            h.equalities.push(LinearRow {
+                terms: vec![
+                    (at(M_R), 1.0),
+                    (at(M_U), -1.0),
+                    (at(role.next_flow()), -1.0),
+                ],
+                rhs: 0.0,
+            });
+        }
+        let limits = self.tuning.rate_limits;
+        if let (true, true, Some((t_prev, m_prev))) =
+            (role.first, limits.enabled, local.producer_applied)
+        {
+            for (j, prev, limit) in [
+                (T_IN, t_prev, limits.supply_temp_k),
+                (M_F, m_prev, limits.flow_kg_s),
+            ] {
+                for step in 0..k {
+                    let now = input(step, j);
+                    for sign in [1.0, -1.0] {
+                        let row = if step == 0 {
+                            LinearRow {
+                                terms: vec![(now, sign)],
+                                rhs: limit + sign * prev,
+                            }
+                        } else {
+                            LinearRow {
+                                terms: vec![(now, sign), (input(step - 1, j), -sign)],
+                                rhs: limit,
+                            }
+                        };
+                        h.inequalities.push(row);
+                    }
+                }
+            }
+        }
+        (model, h)
+    }
+
+    /// The t = 0 plan: states held at their measurements, inputs from
+    /// `start`.
+    pub fn cold_start(&self, local: &LocalData, start: &ColdStart) -> Vec<f64> {
+        let (nu, k) = (self.role.input_count(), self.steps());
+        let mut z = Vec::with_capacity(k * (local.measured_k.len() + nu));
+        for _ in 0..k {
+            z.extend_from_slice(&local.measured_k);
+        }
+        let user = start.inflow_kg_s - start.outflow_kg_s;
+        for _ in 0..k {
+            let mut u = vec![0.0; nu];
+            u[M_U] = user;
+            u[T_IN] = start.inlet_temp_k;
+            u[M_F] = start.inflow_kg_s;
+            u[M_O] = start.outflow_kg_s;
+            u[M_R] = user + start.outflow_kg_s;
+            if !self.role.last {
+                u[M_NEXT] = start.outflow_kg_s;
+                u[T_NEXT] = start.next_temp_k;
+            }
+            z.extend(u);
+        }
+        z
+    }
+
+    /// The plan shifted by one step (last entry repeated).
+    pub fn shifted(&self, plan: &[f64]) -> Vec<f64> {
+        let (nx, nu, k) = (
+            self.role.state_count(),
+            self.role.input_count(),
+            self.steps(),
+        );
+        let (states, inputs) = plan.split_at(nx * k);
+        let mut z = Vec::with_capacity(plan.len());
+        z.extend_from_slice(&states[nx..]);
+        z.extend_from_slice(&states[nx * (k - 1)..]);
+        z.extend_from_slice(&inputs[nu..]);
+        z.extend_from_slice(&inputs[nu * (k - 1)..]);
+        z
+    }
+
+    /// Indices in z of the building's copies on `side`, per quantity of
+    /// [`Coupling`], k = 0..K−1.
+    pub fn coupling_indices(&self, side: Side) -> [Vec<usize>; 4] {
+        let (nx, nu, k) = (
+            self.role.state_count(),
+            self.role.input_count(),
+            self.steps(),
+        );
+        let state = |step: usize, i: usize| (step - 1) * nx + i;
+        let input = |step: usize, j: usize| k * nx + step * nu + j;
+        let per_step = |f: &dyn Fn(usize) -> usize| (0..k).map(f).collect::<Vec<_>>();
+        match side {
+            Side::Downstream => {
+                debug_assert!(!self.role.last);
+                [
+                    per_step(&|s| input(s, M_O)),
+                    per_step(&|s| state(s + 1, F)),
+                    per_step(&|s| input(s, M_NEXT)),
+                    per_step(&|s| input(s, T_NEXT)),
+                ]
+            }
+            Side::Upstream => {
+                debug_assert!(!self.role.first);
+                [
+                    per_step(&|s| input(s, M_F)),
+                    per_step(&|s| input(s, T_IN)),
+                    per_step(&|s| input(s, M_R)),
+                    per_step(&|s| state(s + 1, R)),
+                ]
+            }
+        }
+    }
+
+    /// The building's copies on `side` in plan `z`.
+    pub fn shared(&self, z: &[f64], side: Side) -> Coupling {
+        Coupling::from_array(
+            self.coupling_indices(side)
+                .map(|idx| idx.iter().map(|&i| z[i]).collect()),
+        )
+    }
+
+    /// Adds the augmented Lagrangian λᵀ r + δ/2 ‖r‖² of the edge on `side`,
+    /// r = x_u − x_d, with the neighbour's copies of `message` held: +λ on
+    /// an upstream copy (the edge to the successor), −λ on a downstream
+    /// one, and δ/2 (z − neighbour's copy)² merged into the variable's
+    /// quadratic term.
+    pub fn add_coupling_terms(
+        &self,
+        h: &mut Horizon,
+        side: Side,
+        message: &Message,
+        penalties: Penalties,
+    ) {
+        let sign = match side {
+            Side::Upstream => -1.0,
+            Side::Downstream => 1.0,
+        };
+        let shared = message.shared.as_array();
+        let duals = message.duals.as_array();
+        for (q, idx) in self.coupling_indices(side).iter().enumerate() {
+            let delta = penalties.of(Coupling::CLASSES[q]);
+            for (step, &i) in idx.iter().enumerate() {
+                add_quadratic(h, i, 0.5 * delta, shared[q][step]);
+                h.linear[i] += sign * duals[q][step];
+            }
+        }
+    }
+
+    /// Input `j` of step `step` in plan `z`.
+    pub fn input_of(&self, z: &[f64], step: usize, j: usize) -> f64 {
+        let (nx, nu, k) = (
+            self.role.state_count(),
+            self.role.input_count(),
+            self.steps(),
+        );
+        z[k * nx + step * nu + j]
+    }
+}
+
+/// The ADMM penalties δ of both classes.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Penalties {
+    /// δ_T.
+    pub temp: f64,
+    /// δ_ṁ.
+    pub flow: f64,
+}
+
+impl Penalties {
+    /// δ of `class`.
+    pub fn of(&self, class: Class) -> f64 {
+        match class {
+            Class::Temperature => self.temp,
+            Class::Flow => self.flow,
+        }
+    }
+}
+
+/// Adds w (z_i − b)² to variable i's quadratic term w_0 (z_i − a)²: one
+/// term (w_0 + w)(z_i − (w_0 a + w b)/(w_0 + w))², up to a constant.
+fn add_quadratic(h: &mut Horizon, i: usize, weight: f64, reference: f64) {
+    let w0 = h.weights[i];
+    let total = w0 + weight;
+    if total > 0.0 {
+        h.references[i] = (w0 * h.references[i] + weight * reference) / total;
+        h.weights[i] = total;
+    }
+}
+
+/// A building's solver: its problem, its SQP workspace and its latest
+/// plan. It sees its own [`LocalData`] and its neighbours' [`Message`]s.
+#[derive(Debug)]
+pub struct Agent {
+    pub(crate) problem: BuildingProblem,
+    sqp: Sqp,
+    pub(crate) plan: Vec<f64>,
+}
+
+/// The outcome of one subproblem solve.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AgentSolve {
+    /// Why the SQP stopped.
+    pub termination: Termination,
+    /// SQP iterations.
+    pub iterations: usize,
+}
+
+impl Agent {
+    pub(crate) fn new(problem: BuildingProblem) -> Self {
+        Agent {
+            problem,
+            sqp: Sqp::new(),
+            plan: Vec::new(),
+        }
+    }
+
+    /// The building's copies on `side` in its latest plan (what it sends).
+    pub fn shared(&self, side: Side) -> Coupling {
+        self.problem.shared(&self.plan, side)
+    }
+
+    /// Minimizes the building's cost plus the augmented Lagrangian terms of
+    /// its edges, with the neighbours' copies in the messages held, from
+    /// its latest plan. A failed solve keeps the previous plan.
+    pub fn solve(
+        &mut self,
+        local: &LocalData,
+        from_upstream: Option<&Message>,
+        from_downstream: Option<&Message>,
+        penalties: Penalties,
+        settings: &SqpSettings,
+    ) -> AgentSolve {
+        let (model, mut h) = self.problem.base(local);
+        for (side, message) in [
+            (Side::Upstream, from_upstream),
+            (Side::Downstream, from_downstream),
+        ] {
+            if let Some(message) = message {
+                self.problem
+                    .add_coupling_terms(&mut h, side, message, penalties);
+            }
+        }
+        let result = self.sqp.solve(&h, &model, &self.plan, settings);
+        let usable = !matches!(result.termination, Termination::QpFailed(_))
+            && result.z.iter().all(|v| v.is_finite());
+        if usable {
+            self.plan = result.z;
+        }
+        AgentSolve {
+            termination: result.termination,
+            iterations: result.iterations,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn network() -> Network {
+        let path = concat!(
+            env!("CARGO_MANIFEST_DIR"),
+            "/../scenarios/networks/paper-3.json"
+        );
+        Network::from_file(path.as_ref()).expect("paper network")
+    }
+
+    #[test]
+    fn roles_follow_the_position() {
+        assert_eq!(
+            Role::of(0, 3),
+            Role {
+                first: true,
+                last: false
+            }
+        );
+        assert_eq!(
+            Role::of(1, 3),
+            Role {
+                first: false,
+                last: false
+            }
+        );
+        assert_eq!(
+            Role::of(2, 3),
+            Role {
+                first: false,
+                last: true
+            }
+        );
+        assert_eq!(
+            Role::of(0, 1),
+            Role {
+                first: true,
+                last: true
+            }
+        );
+        assert_eq!(
+            (Role::of(2, 3).state_count(), Role::of(2, 3).input_count()),
+            (7, 5)
+        );
+        assert_eq!(
+            (Role::of(1, 3).state_count(), Role::of(1, 3).input_count()),
+            (6, 7)
+        );
+    }
+
+    #[test]
+    fn the_copies_sit_where_the_coupling_table_says() {
+        let net = network();
+        let tuning = DmpcTuning::default();
+        let k = tuning.horizon_steps;
+        let middle = BuildingProblem::new(&net, 1, 900.0, tuning);
+        // z of a middle building: 4 × 6 states then 4 × 7 inputs.
+        let z: Vec<f64> = (0..k * 13).map(|i| i as f64).collect();
+        let down = middle.shared(&z, Side::Downstream);
+        let up = middle.shared(&z, Side::Upstream);
+        let input = |s: usize, j: usize| (k * 6 + s * 7 + j) as f64;
+        for s in 0..k {
+            assert_eq!(down.supply_flow_kg_s[s], input(s, M_O));
+            assert_eq!(down.supply_temp_k[s], (s * 6 + F) as f64, "T_F(k+1)");
+            assert_eq!(down.return_flow_kg_s[s], input(s, M_NEXT));
+            assert_eq!(down.return_temp_k[s], input(s, T_NEXT));
+            assert_eq!(up.supply_flow_kg_s[s], input(s, M_F));
+            assert_eq!(up.supply_temp_k[s], input(s, T_IN));
+            assert_eq!(up.return_flow_kg_s[s], input(s, M_R));
+            assert_eq!(up.return_temp_k[s], (s * 6 + R) as f64, "T_R(k+1)");
+        }
+    }
+
+    fn middle_start() -> (BuildingProblem, LocalData) {
+        let net = network();
+        let problem = BuildingProblem::new(&net, 1, 900.0, DmpcTuning::default());
+        let local = LocalData {
+            measured_k: vec![323.15, 323.15, 323.15, 289.15, 323.15, 303.15],
+            ambient_k: vec![268.15; 5],
+            setpoint_k: vec![291.15; 4],
+            producer_applied: None,
+        };
+        (problem, local)
+    }
+
+    fn message(steps: usize, value: f64, dual: f64) -> Message {
+        let full = |v: f64| Coupling::from_array(std::array::from_fn(|_| vec![v; steps]));
+        Message {
+            shared: full(value),
+            duals: full(dual),
+        }
+    }
+
+    #[test]
+    fn the_multiplier_enters_plus_upstream_and_minus_downstream() {
+        let (problem, local) = middle_start();
+        let penalties = Penalties {
+            temp: 1500.0,
+            flow: 6000.0,
+        };
+        let (_, base) = problem.base(&local);
+        let k = base.steps;
+        // As the upstream side of the edge to its successor: +λ on ṁ_O.
+        let mut h = base.clone();
+        problem.add_coupling_terms(&mut h, Side::Downstream, &message(k, 2.0, 3.0), penalties);
+        let m_o = base.input(0, M_O);
+        assert_eq!(h.linear[m_o], 3.0);
+        assert_eq!(h.weights[m_o], 3000.0);
+        assert_eq!(h.references[m_o], 2.0);
+        // As the downstream side of the edge to its predecessor: −λ on ṁ_F.
+        let mut h = base.clone();
+        problem.add_coupling_terms(&mut h, Side::Upstream, &message(k, 2.0, 3.0), penalties);
+        let m_f = base.input(0, M_F);
+        assert_eq!(h.linear[m_f], -3.0);
+        // T_R(k+1) already has a loss term w0 (T − T_amb)²: one merged term
+        // with the same minimizer as the sum.
+        let t_r = base.state(1, R);
+        let (w0, a) = (base.weights[t_r], base.references[t_r]);
+        assert!(w0 > 0.0);
+        let w = 750.0;
+        approx::assert_relative_eq!(h.weights[t_r], w0 + w);
+        approx::assert_relative_eq!(h.references[t_r], (w0 * a + w * 2.0) / (w0 + w));
+        // The residual's sign: r = x_u − x_d, and λ grows with α r.
+        let up = Coupling::from_array(std::array::from_fn(|_| vec![5.0; k]));
+        let down = Coupling::from_array(std::array::from_fn(|_| vec![3.0; k]));
+        let r = up.minus(&down);
+        assert!(r.as_array().iter().all(|v| v.iter().all(|x| *x == 2.0)));
+        let mut dual = Coupling::zeros(k);
+        dual.add_scaled(&r, |c| if c == Class::Flow { 10.0 } else { 1.0 });
+        assert_eq!(dual.supply_flow_kg_s[0], 20.0);
+        assert_eq!(dual.supply_temp_k[0], 2.0);
+    }
+
+    #[test]
+    fn a_positive_multiplier_lowers_the_upstream_copy_and_raises_the_downstream_one() {
+        let (problem, local) = middle_start();
+        let penalties = Penalties {
+            temp: 1500.0,
+            flow: 6000.0,
+        };
+        let k = problem.steps();
+        let start = ColdStart {
+            inflow_kg_s: 2.0,
+            outflow_kg_s: 1.0,
+            inlet_temp_k: 323.15,
+            next_temp_k: 303.15,
+        };
+        let solve = |side: Side, dual: f64| {
+            let mut agent = Agent::new(problem.clone());
+            agent.plan = problem.cold_start(&local, &start);
+            let m = Message {
+                shared: problem.shared(&agent.plan, side),
+                duals: Coupling::from_array(std::array::from_fn(|_| vec![dual; k])),
+            };
+            // The other edge pins the remaining copies where they are.
+            let other = match side {
+                Side::Upstream => Side::Downstream,
+                Side::Downstream => Side::Upstream,
+            };
+            let pin = Message {
+                shared: problem.shared(&agent.plan, other),
+                duals: Coupling::zeros(k),
+            };
+            let (up, down) = match side {
+                Side::Upstream => (Some(&m), Some(&pin)),
+                Side::Downstream => (Some(&pin), Some(&m)),
+            };
+            let solved = agent.solve(&local, up, down, penalties, &SqpSettings::default());
+            assert!(solved.termination.is_converged(), "{solved:?}");
+            agent.shared(side).supply_flow_kg_s[0]
+        };
+        let down_free = solve(Side::Upstream, 0.0);
+        let down_pushed = solve(Side::Upstream, 500.0);
+        assert!(
+            down_pushed > down_free + 1e-3,
+            "{down_free} → {down_pushed}"
+        );
+        let up_free = solve(Side::Downstream, 0.0);
+        let up_pushed = solve(Side::Downstream, 500.0);
+        assert!(up_pushed < up_free - 1e-3, "{up_free} → {up_pushed}");
+    }
+
+    #[test]
+    fn a_message_carries_the_four_coupled_trajectories_and_their_multipliers_only() {
+        let m = message(4, 1.0, 0.5);
+        let json = serde_json::to_value(&m).expect("serializes");
+        let keys = |v: &serde_json::Value| {
+            let mut k: Vec<String> = v.as_object().expect("object").keys().cloned().collect();
+            k.sort();
+            k
+        };
+        assert_eq!(keys(&json), ["duals", "shared"]);
+        for part in ["shared", "duals"] {
+            assert_eq!(
+                keys(&json[part]),
+                [
+                    "return_flow_kg_s",
+                    "return_temp_k",
+                    "supply_flow_kg_s",
+                    "supply_temp_k"
+                ]
+            );
+            for (_, v) in json[part].as_object().expect("object") {
+                assert_eq!(v.as_array().expect("array").len(), 4);
+            }
+        }
+    }
+}

@@ -1,0 +1,235 @@
+//! DMPC in closed loop with the plant model (no FMU): the paper's
+//! scarcity scenario (SPEC §5.3) at the physics level, and the CMPC oracle
+//! on its recorded steps (SPEC §3.4).
+
+use std::sync::OnceLock;
+
+use controller::dmpc::{AdmmTermination, Snapshot};
+use controller::{CentralizedProblem, Controller, Dmpc, DmpcTuning, Measurement, Profile};
+use models::{Inputs, Network, Plant, ProducerMode, Segment, Stepper};
+
+const TS: f64 = 900.0;
+const C: f64 = 273.15;
+
+fn paper_network() -> Network {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/networks/paper-3.json"
+    );
+    let mut network = Network::from_file(path.as_ref()).expect("paper network");
+    network.producer.mode = ProducerMode::Setpoint;
+    network
+}
+
+/// What a closed-loop run records.
+struct Run {
+    /// Building temperatures after every step [K], per building.
+    building_k: Vec<Vec<f64>>,
+    /// Initial building temperatures [K].
+    initial_k: Vec<f64>,
+    /// Actual user flows over the first interval [kg/s].
+    first_flows: Vec<f64>,
+    /// ADMM iterations and whether the rule was met, per step.
+    iterations: Vec<usize>,
+    stopped: Vec<bool>,
+    fallbacks: usize,
+    /// SQP iterations summed over all subproblem solves.
+    sqp_iterations: usize,
+    /// Every step's snapshot (local data and converged plans).
+    snapshots: Vec<Snapshot>,
+    /// Heat to every building over each interval's start [W].
+    heat_w: Vec<Vec<f64>>,
+}
+
+fn closed_loop(
+    ambient: Profile,
+    setpoints: Vec<Profile>,
+    building_k: [f64; 3],
+    steps: usize,
+) -> Run {
+    let network = paper_network();
+    let plant = Plant::new(network.clone()).expect("plant");
+    let l = plant.layout();
+    let mut x = plant.uniform_state(C + 50.0, C + 16.0);
+    for (i, t) in building_k.iter().enumerate() {
+        x[l.at(i, Segment::Building)] = *t;
+        x[l.at(i, Segment::R)] = C + 30.0;
+    }
+    x[l.bypass()] = C + 30.0;
+    let mut ctrl = Dmpc::new(
+        network,
+        TS,
+        ambient.clone(),
+        setpoints,
+        DmpcTuning::default(),
+        (C + 50.0, 15.0),
+    )
+    .expect("controller");
+    let names = ctrl.diagnostic_names();
+    let col = |n: &str| names.iter().position(|x| x == n).expect("diagnostic");
+    let mut stepper = Stepper::new();
+    let mut applied = Inputs {
+        ambient_temp_k: ambient.value_at(0.0),
+        supply_temp_set_k: C + 50.0,
+        producer_flow_set_kg_s: 15.0,
+        flow_requests_kg_s: vec![0.0; 3],
+    };
+    let mut run = Run {
+        building_k: vec![Vec::new(); 3],
+        initial_k: building_k.to_vec(),
+        first_flows: Vec::new(),
+        iterations: Vec::new(),
+        stopped: Vec::new(),
+        fallbacks: 0,
+        sqp_iterations: 0,
+        snapshots: Vec::new(),
+        heat_w: Vec::new(),
+    };
+    for k in 0..steps {
+        let t = k as f64 * TS;
+        applied.ambient_temp_k = ambient.value_at(t);
+        let q = plant.quantities(&x, &applied);
+        let m = Measurement {
+            time_s: t,
+            temps_k: x.clone(),
+            supply_temp_k: q.supply_temp_k,
+            producer_flow_kg_s: q.flows.producer_kg_s,
+            user_flows_kg_s: q.flows.user_kg_s.clone(),
+            bypass_flow_kg_s: q.flows.bypass_kg_s,
+        };
+        let d = ctrl.decide(&m).expect("decision");
+        assert!(d.diagnostics.iter().all(|v| v.is_finite()), "{d:?}");
+        run.iterations
+            .push(d.diagnostics[col("admm.iterations")] as usize);
+        run.stopped
+            .push(d.diagnostics[col("admm.converged")] == 1.0);
+        run.fallbacks += d.diagnostics[col("fallback")] as usize;
+        run.sqp_iterations += ["A", "B", "C"]
+            .iter()
+            .map(|b| d.diagnostics[col(&format!("{b}.sqp_iterations"))] as usize)
+            .sum::<usize>();
+        let report = ctrl.last_report().expect("report");
+        assert_eq!(
+            report.termination == AdmmTermination::Converged,
+            run.stopped[k]
+        );
+        run.snapshots
+            .push(ctrl.last_snapshot().expect("snapshot").clone());
+        applied = Inputs {
+            ambient_temp_k: applied.ambient_temp_k,
+            supply_temp_set_k: d.supply_temp_set_k,
+            producer_flow_set_kg_s: d.producer_flow_set_kg_s,
+            flow_requests_kg_s: d.flow_requests_kg_s.clone(),
+        };
+        let q = plant.quantities(&x, &applied);
+        if k == 0 {
+            run.first_flows = q.flows.user_kg_s.clone();
+        }
+        run.heat_w.push(q.building_heat_w.clone());
+        stepper.step(&plant, &mut x, &applied, TS).expect("step");
+        for i in 0..3 {
+            run.building_k[i].push(x[l.at(i, Segment::Building)]);
+        }
+    }
+    run
+}
+
+/// The 10 h scarcity run of SPEC §5.3, shared by the tests below.
+fn scarcity() -> &'static Run {
+    static RUN: OnceLock<Run> = OnceLock::new();
+    RUN.get_or_init(|| {
+        let started = std::time::Instant::now();
+        let run = closed_loop(
+            Profile::constant(C - 5.0),
+            vec![Profile::constant(C + 18.0); 3],
+            [C + 15.0, C + 16.0, C + 17.0],
+            40,
+        );
+        eprintln!("10 h closed loop: {:.2} s", started.elapsed().as_secs_f64());
+        run
+    })
+}
+
+#[test]
+fn dmpc_shares_the_flow_and_no_building_starves() {
+    let run = scarcity();
+    eprintln!("first flows {:?}", run.first_flows);
+    eprintln!("iterations {:?}", run.iterations);
+    let solves = 3 * run.iterations.iter().sum::<usize>();
+    eprintln!(
+        "{solves} subproblem solves, {:.2} SQP iterations each",
+        run.sqp_iterations as f64 / solves as f64
+    );
+    let falls: Vec<f64> = (0..3)
+        .map(|i| {
+            run.building_k[i]
+                .iter()
+                .map(|t| run.initial_k[i] - t)
+                .fold(0.0, f64::max)
+        })
+        .collect();
+    let after_first_hour = &run.stopped[4..];
+    let stopped =
+        after_first_hour.iter().filter(|s| **s).count() as f64 / after_first_hour.len() as f64;
+    let mean = run.iterations.iter().sum::<usize>() as f64 / run.iterations.len() as f64;
+    eprintln!(
+        "falls below initial {falls:?} K; stopped before i_max {:.0} % after the first hour; \
+         mean iterations {mean:.2}; first step {}; fallbacks {}",
+        100.0 * stopped,
+        run.iterations[0],
+        run.fallbacks
+    );
+    for i in 0..3 {
+        let end = run.building_k[i].last().copied().unwrap_or(f64::NAN) - C;
+        eprintln!("building {i} ends at {end:.3} °C");
+    }
+    assert!(
+        run.first_flows[2] >= 1.0,
+        "C starves: {:?}",
+        run.first_flows
+    );
+    let worst = falls.iter().copied().fold(0.0, f64::max);
+    assert!(
+        worst <= 0.6,
+        "largest fall below an initial temperature {worst} K"
+    );
+    assert!(stopped >= 0.9, "ADMM stopped before i_max on {stopped}");
+    assert!(mean <= 15.0, "mean iterations {mean}");
+    assert_eq!(run.fallbacks, 0);
+}
+
+#[test]
+fn cmpc_from_the_converged_dmpc_plan_finds_at_most_one_percent_cheaper() {
+    let run = scarcity();
+    let oracle =
+        CentralizedProblem::new(&paper_network(), TS, DmpcTuning::default()).expect("problem");
+    let settings = controller::nmpc::SqpSettings {
+        max_iterations: 100,
+        ..Default::default()
+    };
+    let mut gaps = Vec::new();
+    // Every fourth recorded step (a CMPC solve takes about a second).
+    for (k, snapshot) in run.snapshots.iter().enumerate().step_by(4) {
+        let gap = oracle.oracle(snapshot, &settings).expect("oracle");
+        eprintln!(
+            "step {k:2}: dmpc {:.6e} cmpc {:.6e} gap {:+.4} % ({:?}, coupling violation dmpc {:.3e}, cmpc {:.1e})",
+            gap.dmpc_cost,
+            gap.cmpc_cost,
+            100.0 * gap.relative_gap,
+            gap.termination,
+            gap.coupling_violation,
+            gap.cmpc_coupling_violation
+        );
+        gaps.push(gap.relative_gap);
+    }
+    let within = gaps.iter().filter(|g| **g <= 0.01).count() as f64 / gaps.len() as f64;
+    let mean = gaps.iter().sum::<f64>() / gaps.len() as f64;
+    let worst = gaps.iter().copied().fold(f64::NEG_INFINITY, f64::max);
+    eprintln!(
+        "CMPC at most 1 % cheaper on {:.0} % of steps; mean gap {:.4} %, worst {:.4} %",
+        100.0 * within,
+        100.0 * mean,
+        100.0 * worst
+    );
+    assert!(within >= 0.9, "only {within} of the steps within 1 %");
+}
