@@ -272,7 +272,10 @@ pub struct DmpcTuning {
     pub horizon_steps: usize,
     /// Discretization of the prediction models.
     pub discretization: Discretization,
-    /// SQP settings of every NLP solve.
+    /// SQP settings of every subproblem solve. The default caps the SQP at
+    /// 10 iterations: a subproblem within ADMM need not be solved exactly
+    /// (the next ADMM iteration continues from its plan), and the rare
+    /// subproblem that converges slowly would otherwise dominate the time.
     pub sqp: SqpSettings,
     /// ADMM settings.
     pub admm: AdmmSettings,
@@ -285,7 +288,10 @@ impl Default for DmpcTuning {
             rate_limits: RateLimits::default(),
             horizon_steps: 4,
             discretization: Discretization::ImplicitEuler,
-            sqp: SqpSettings::default(),
+            sqp: SqpSettings {
+                max_iterations: 10,
+                ..SqpSettings::default()
+            },
             admm: AdmmSettings::default(),
         }
     }

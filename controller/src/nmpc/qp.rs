@@ -37,6 +37,8 @@ pub(crate) struct QpSolution {
     pub z: Vec<f64>,
     /// Multipliers of the dynamics rows.
     pub dynamics_duals: Vec<f64>,
+    /// Decrease of the cost the QP model predicts, −(g_rᵀΔu + ½ Δuᵀ H_r Δu).
+    pub predicted_decrease: f64,
     /// Clarabel's iterations.
     pub iterations: u32,
 }
@@ -94,18 +96,22 @@ fn settings() -> DefaultSettings<f64> {
         .presolve_enable(false)
         .input_sparse_dropzeros(false)
         .equilibrate_enable(false)
+        .iterative_refinement_max_iter(2)
         .max_iter(100)
         .build()
         .unwrap_or_default()
 }
 
 /// The persistent condensed QP of one horizon structure: dense P (upper
-/// triangle) and dense A over the inputs, so the pattern depends only on
-/// the sizes and on which rows exist.
+/// triangle), and A with the structural pattern of the condensing: a row's
+/// term on input u_k touches that input's column, a term on a state x_k
+/// the columns of u_0 … u_{k−1} (the inputs it depends on).
 pub(crate) struct Qp {
     inputs: usize,
     row_count: usize,
     equalities: usize,
+    /// Columns (inputs) every condensed row can touch.
+    row_columns: Vec<Vec<usize>>,
     solver: Option<DefaultSolver<f64>>,
 }
 
@@ -141,6 +147,33 @@ fn dense_csc(
     CscMatrix::new(m, n, colptr, rowval, nzval)
 }
 
+/// An m × n CSC matrix with the entries `row_columns[i]` of every row i.
+fn sparse_csc(
+    m: usize,
+    n: usize,
+    row_columns: &[Vec<usize>],
+    value: impl Fn(usize, usize) -> f64,
+) -> CscMatrix<f64> {
+    let mut by_column: Vec<Vec<usize>> = vec![Vec::new(); n];
+    for (i, cols) in row_columns.iter().enumerate() {
+        for c in cols {
+            by_column[*c].push(i);
+        }
+    }
+    let mut colptr = Vec::with_capacity(n + 1);
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    colptr.push(0);
+    for (j, rows) in by_column.iter().enumerate() {
+        for i in rows {
+            rowval.push(*i);
+            nzval.push(value(*i, j));
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(m, n, colptr, rowval, nzval)
+}
+
 impl Qp {
     /// An empty QP; its solver is built at the first solve.
     pub fn new() -> Self {
@@ -148,6 +181,7 @@ impl Qp {
             inputs: 0,
             row_count: 0,
             equalities: 0,
+            row_columns: Vec::new(),
             solver: None,
         }
     }
@@ -234,13 +268,33 @@ impl Qp {
             }
             b[r] = rhs;
         }
+        let nx = horizon.state_count();
+        let nu = nus / horizon.steps;
+        let row_columns: Vec<Vec<usize>> = all_rows
+            .iter()
+            .map(|row| {
+                let mut cols: Vec<usize> = Vec::new();
+                for (j, _) in &row.terms {
+                    if *j < nxs {
+                        // x_k, k = j / nx + 1, depends on u_0 … u_{k−1}.
+                        cols.extend(0..(j / nx + 1) * nu);
+                    } else {
+                        cols.push(j - nxs);
+                    }
+                }
+                cols.sort_unstable();
+                cols.dedup();
+                cols
+            })
+            .collect();
         let p = dense_csc(nus, nus, true, |i, j| h_red[(i, j)]);
-        let a = dense_csc(m, nus, false, |i, j| a_red[(i, j)]);
+        let a = sparse_csc(m, nus, &row_columns, |i, j| a_red[(i, j)]);
         let q: Vec<f64> = g_red.iter().copied().collect();
         let fits = self.solver.is_some()
             && self.inputs == nus
             && self.row_count == m
-            && self.equalities == equalities;
+            && self.equalities == equalities
+            && self.row_columns == row_columns;
         if fits {
             if let Some(solver) = self.solver.as_mut() {
                 solver
@@ -264,6 +318,7 @@ impl Qp {
             self.inputs = nus;
             self.row_count = m;
             self.equalities = equalities;
+            self.row_columns = row_columns;
         }
         let solver = self
             .solver
@@ -279,6 +334,7 @@ impl Qp {
             return Err(QpError("non-finite solution".to_owned()));
         }
         let du = DVector::from_column_slice(&sol.x);
+        let predicted_decrease = -(g_red.dot(&du) + 0.5 * du.dot(&(&h_red * &du)));
         let delta = &t_mat * &du + &t_vec;
         // Multipliers of the dynamics: J_xᵀ y = −(H Δ + g + Aᵀ λ)_x.
         let mut v = &h * &delta + &g;
@@ -296,6 +352,7 @@ impl Qp {
         Ok(QpSolution {
             z: z_bar.iter().zip(delta.iter()).map(|(z, d)| z + d).collect(),
             dynamics_duals: y,
+            predicted_decrease,
             iterations: sol.iterations,
         })
     }

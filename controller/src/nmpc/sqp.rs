@@ -391,7 +391,12 @@ fn one_norm(v: &[f64]) -> f64 {
 /// workspace) across solves of problems of the same structure.
 #[derive(Debug, Default)]
 pub struct Sqp {
+    /// The QP without the states' bounds (rarely active; each is a dense
+    /// row once condensed), tried first.
     qp: Option<Qp>,
+    /// The QP with every bound, used when the first one's plan leaves a
+    /// state bound.
+    qp_bounded: Option<Qp>,
 }
 
 impl Sqp {
@@ -428,6 +433,17 @@ impl Sqp {
         let mut termination = Termination::MaxIterations;
         let mut iterations = 0;
         let qp = self.qp.get_or_insert_with(Qp::new);
+        let qp_bounded = self.qp_bounded.get_or_insert_with(Qp::new);
+        let nxs = horizon.steps * dynamics.state_count();
+        let mut free_states = horizon.clone();
+        for i in 0..nxs {
+            free_states.lower[i] = f64::NEG_INFINITY;
+            free_states.upper[i] = f64::INFINITY;
+        }
+        let slack = |i: usize, v: f64| {
+            let tol = settings.tolerance * (1.0 + v.abs());
+            v >= horizon.lower[i] - tol && v <= horizon.upper[i] + tol
+        };
         while iterations < settings.max_iterations {
             iterations += 1;
             let lin = linearize(horizon, dynamics, &z, Some(&multipliers));
@@ -443,7 +459,15 @@ impl Sqp {
                 .copied()
                 .zip(lin.curvature[n..].iter().copied())
                 .collect();
-            let solution = match qp.solve(horizon, &jacobian, &lin.residual, &curvature, &z) {
+            let solution = match qp
+                .solve(&free_states, &jacobian, &lin.residual, &curvature, &z)
+                .and_then(|s| {
+                    if s.z[..nxs].iter().enumerate().all(|(i, v)| slack(i, *v)) {
+                        Ok(s)
+                    } else {
+                        qp_bounded.solve(horizon, &jacobian, &lin.residual, &curvature, &z)
+                    }
+                }) {
                 Ok(s) => s,
                 Err(QpError(why)) => {
                     termination = Termination::QpFailed(why);
@@ -455,9 +479,12 @@ impl Sqp {
             let step: Vec<f64> = solution.z.iter().zip(&z).map(|(a, b)| a - b).collect();
             step_norm = inf_norm(&step);
             // A zero step certifies a KKT point: the QP at z̄ is stationary
-            // at z̄ with its multipliers.
+            // at z̄ with its multipliers. So does a step the model says
+            // gains nothing (a direction the cost is flat in).
             let feasible = inf_norm(&lin.residual) <= settings.tolerance * scale_r;
-            if feasible && step_norm <= settings.tolerance * (1.0 + inf_norm(&z)) {
+            let no_gain = solution.predicted_decrease
+                <= settings.tolerance * settings.tolerance * (1.0 + horizon.cost(&z).abs());
+            if feasible && (step_norm <= settings.tolerance * (1.0 + inf_norm(&z)) || no_gain) {
                 termination = Termination::Converged;
                 break;
             }
