@@ -20,6 +20,6 @@ pub use package::{
     find_library, fmu_bytes, write_fmu, PackageError, Packed, DEFAULT_NETWORK, PLANT_LIBRARY_ENV,
     PLANT_LIBRARY_FILE,
 };
-pub use run::{default_out_dir, run_scenario, RunError, RunOptions};
+pub use run::{default_out_dir, run_scenario, RunError, RunOptions, DEFAULT_SCENARIO};
 pub use scenario::{Scenario, ScenarioError};
 pub use solve::{solve_instance, SolveError, SolveReport};

@@ -1,8 +1,9 @@
 //! `dhn`: the command line of the DHN co-simulation.
 //!
 //! `dhn fmu [--network FILE] --out PATH [--library PATH]` packs the plant
-//! FMU of a network; `dhn run SCENARIO.json [--out DIR] [--quiet] [--fmu
-//! FILE]` runs a closed-loop scenario.
+//! FMU of a network; `dhn run [SCENARIO.json] [--out DIR] [--quiet] [--fmu
+//! FILE] [--cmpc-gap]` runs a closed-loop scenario (by default the paper's
+//! 24 h DMPC day, `scenarios/paper/dmpc-24h.json`).
 //! `dhn simulate FMU --stop-time S --step H [--input FILE.csv] [--start
 //! NAME=VALUE]... [--out FILE.csv]` runs any FMI 2.0 Co-Simulation FMU at
 //! a fixed step.
@@ -42,9 +43,11 @@ enum Command {
         library: Option<PathBuf>,
     },
     /// Run a closed-loop scenario through the plant FMU: writes
-    /// `results.csv`, `timings.csv`, `summary.json` and the plots.
+    /// `results.csv`, `timings.csv`, `summary.json` and the plots (and
+    /// `admm.csv` with the `admm` plot for DMPC).
     Run {
-        /// The scenario file (JSON).
+        /// The scenario file (JSON), relative to the current directory.
+        #[arg(default_value = cosim::DEFAULT_SCENARIO)]
         scenario: PathBuf,
         /// Output directory (default `out/<scenario stem>/`).
         #[arg(long)]
@@ -60,6 +63,12 @@ enum Command {
         /// DIR/instances/ (replay one with `dhn solve`).
         #[arg(long)]
         dump_instances: bool,
+        /// DMPC only: after every decision solve CMPC from the same state,
+        /// started from the DMPC plan, and write the relative gap of the
+        /// plan's centralized cost as `ctrl.cmpc_gap` (slow: one
+        /// centralized NLP per step).
+        #[arg(long)]
+        cmpc_gap: bool,
     },
     /// Solve one building NMPC problem given as a JSON instance (as written
     /// by `dhn run --dump-instances`) and print the solution, status,
@@ -119,12 +128,22 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             quiet,
             fmu,
             dump_instances,
+            cmpc_gap,
         } => {
+            if scenario.as_os_str() == cosim::DEFAULT_SCENARIO && !scenario.is_file() {
+                anyhow::bail!(
+                    "no scenario given, and the default {} is not in the current directory {}: \
+                     run `dhn run` from the repository's root or name a scenario (`dhn run SCENARIO.json`)",
+                    cosim::DEFAULT_SCENARIO,
+                    std::env::current_dir().map_or_else(|_| "?".to_owned(), |d| d.display().to_string())
+                );
+            }
             let out = out.unwrap_or_else(|| cosim::default_out_dir(&scenario));
             let options = cosim::RunOptions {
                 fmu,
                 quiet,
                 dump_instances,
+                cmpc_gap,
             };
             let summary = cosim::run_scenario(&scenario, &out, &options)?;
             if !quiet {

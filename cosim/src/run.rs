@@ -9,21 +9,30 @@
 //! only through the FMU it loads ([`crate::fmi`]), as any importer would.
 //!
 //! Outputs in the run's directory: `results.csv`, `timings.csv`,
-//! `summary.json` and the plots (see [`crate::output`]). A run that stops
-//! midway keeps everything up to the failure and says so.
+//! `summary.json` and the plots (see [`crate::output`]); for DMPC also
+//! `admm.csv` and the `admm` convergence plot, read from the concrete
+//! [`controller::Dmpc`] ([`BuiltController::Dmpc`]) after each decision.
+//! With [`RunOptions::cmpc_gap`], the CMPC oracle (SPEC §3.4) is solved
+//! from every DMPC decision's state and plan, its relative gap written as
+//! `ctrl.cmpc_gap`. A run that stops midway keeps everything up to the
+//! failure and says so.
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use controller::{Controller, ControllerError, Decision, Measurement};
+use controller::{termination_code, CentralizedProblem, ControllerError, Decision, Measurement};
 use models::{Segment, StateLayout};
 
 use crate::fmi::{Causality, FmiError, Fmu, Instance, VariableType};
 use crate::output::metrics::{self, BuildingSeries};
+use crate::output::plots::AdmmPlotData;
 use crate::output::plots::{self, BuildingTrace, PlotData};
-use crate::output::{CsvLog, OutputError, Progress, RunStatus, RunSummary, TimingSummary};
-use crate::scenario::{Scenario, ScenarioError};
+use crate::output::{
+    AdmmLog, AdmmStep, AdmmSummary, CsvLog, OutputError, Progress, RunStatus, RunSummary,
+    TimingSummary,
+};
+use crate::scenario::{BuiltController, Scenario, ScenarioError};
 use crate::PackageError;
 
 /// Name of the plant instance.
@@ -41,7 +50,15 @@ pub struct RunOptions {
     /// Write every optimization problem the controller solves to
     /// `DIR/instances/` (replayable with `dhn solve`).
     pub dump_instances: bool,
+    /// DMPC only: after every decision, solve CMPC from the same state
+    /// started from the DMPC plan and write the relative gap of the DMPC
+    /// plan's centralized cost (`ctrl.cmpc_gap`, `ctrl.cmpc_status`).
+    /// Slow: one centralized NLP per step.
+    pub cmpc_gap: bool,
 }
+
+/// The diagnostics [`RunOptions::cmpc_gap`] adds to `results.csv`.
+const CMPC_GAP_COLUMNS: [&str; 2] = ["cmpc_gap", "cmpc_status"];
 
 /// Why a run failed.
 #[derive(Debug, thiserror::Error)]
@@ -49,6 +66,12 @@ pub enum RunError {
     /// The scenario cannot be loaded (nothing was written).
     #[error(transparent)]
     Scenario(#[from] ScenarioError),
+    /// `--cmpc-gap` was asked for a controller that is not DMPC.
+    #[error("the CMPC gap compares a DMPC plan with CMPC; the scenario's controller is `{controller}`, not `dmpc`")]
+    CmpcGap {
+        /// The scenario's controller.
+        controller: String,
+    },
     /// The output directory cannot be created.
     #[error("cannot create the output directory {}", path.display())]
     OutDir {
@@ -124,6 +147,9 @@ pub enum Failure {
         /// What is wrong.
         what: String,
     },
+    /// The CMPC oracle of `--cmpc-gap` cannot be set up.
+    #[error("cannot set up the CMPC oracle: {0}")]
+    Oracle(String),
     /// An output could not be written.
     #[error(transparent)]
     Output(#[from] OutputError),
@@ -140,6 +166,10 @@ fn dump_problems(out_dir: &Path, k: usize, problems: Vec<(String, String)>) -> R
     }
     Ok(())
 }
+
+/// The scenario `dhn run` runs when given none (relative to the current
+/// directory): the paper's 24 h DMPC day (SPEC §5.1).
+pub const DEFAULT_SCENARIO: &str = "scenarios/paper/dmpc-24h.json";
 
 /// The default output directory of a scenario: `out/<scenario stem>/`.
 pub fn default_out_dir(scenario: &Path) -> PathBuf {
@@ -158,19 +188,25 @@ pub fn run_scenario(
     options: &RunOptions,
 ) -> Result<RunSummary, RunError> {
     let scenario = Scenario::load(path)?;
+    let mut controller = scenario.build_controller()?;
+    if options.cmpc_gap && controller.dmpc().is_none() {
+        return Err(RunError::CmpcGap {
+            controller: controller.as_controller().name().to_owned(),
+        });
+    }
     std::fs::create_dir_all(out_dir).map_err(|source| RunError::OutDir {
         path: out_dir.to_owned(),
         source,
     })?;
     let started = Instant::now();
-    let mut controller = scenario.build_controller()?;
-    let mut record = Record::new(controller.name());
+    let mut record = Record::new(controller.as_controller().name());
+    record.admm_limit = controller.dmpc().map(|d| d.tuning().admm.max_iterations);
     let mut progress = Progress::new(scenario.steps, options.quiet);
     let outcome = simulate(
         &scenario,
         out_dir,
         options,
-        controller.as_mut(),
+        &mut controller,
         &mut record,
         &mut progress,
     );
@@ -226,6 +262,9 @@ struct Record {
     points: Vec<Vec<f64>>,
     controller_s: Vec<f64>,
     plant_s: Vec<f64>,
+    /// DMPC: every decision's ADMM outcome, and i_max.
+    admm: Vec<AdmmStep>,
+    admm_limit: Option<usize>,
     steps_done: usize,
     warnings: Vec<String>,
     warnings_dropped: usize,
@@ -249,6 +288,8 @@ impl Record {
             points: Vec::new(),
             controller_s: Vec::new(),
             plant_s: Vec::new(),
+            admm: Vec::new(),
+            admm_limit: None,
             steps_done: 0,
             warnings: Vec::new(),
             warnings_dropped: 0,
@@ -331,6 +372,7 @@ impl Record {
             sample_time_s: scenario.sample_time_s,
             simulated_s: scenario.time_s(self.steps_done),
             metrics,
+            admm: AdmmSummary::of(&self.admm),
             warnings,
             timing: TimingSummary {
                 total_s,
@@ -371,7 +413,26 @@ fn draw_plots(scenario: &Scenario, record: &Record, out_dir: &Path) -> Result<()
         supply_temp_k: &supply,
         producer_flow_kg_s: &producer_flow,
     };
-    plots::draw(out_dir, &data).map(|_| ())
+    plots::draw(out_dir, &data)?;
+    if let Some(max_iterations) = record.admm_limit.filter(|_| !record.admm.is_empty()) {
+        let time_s: Vec<f64> = record.admm.iter().map(|a| a.time_s).collect();
+        let r_t: Vec<f64> = record.admm.iter().map(|a| a.primal_temp_k).collect();
+        let r_m: Vec<f64> = record.admm.iter().map(|a| a.primal_flow_kg_s).collect();
+        // Iteration counts are small: the conversion is exact.
+        let iterations: Vec<f64> = record.admm.iter().map(|a| a.iterations as f64).collect();
+        plots::draw_admm(
+            out_dir,
+            &AdmmPlotData {
+                time_s: &time_s,
+                duration_s: scenario.duration_s,
+                primal_temp_k: &r_t,
+                primal_flow_kg_s: &r_m,
+                iterations: &iterations,
+                max_iterations,
+            },
+        )?;
+    }
+    Ok(())
 }
 
 /// Value references and positions the loop needs, looked up by name once.
@@ -578,7 +639,7 @@ fn simulate(
     scenario: &Scenario,
     out_dir: &Path,
     options: &RunOptions,
-    controller: &mut dyn Controller,
+    built: &mut BuiltController,
     record: &mut Record,
     progress: &mut Progress,
 ) -> Result<(), Failure> {
@@ -593,7 +654,23 @@ fn simulate(
         || format!("cannot instantiate the FMU {}", fmu_path.display()),
         fmu.instantiate(INSTANCE_NAME),
     )?;
-    let diagnostic_names = controller.diagnostic_names();
+    let oracle = match built.dmpc().filter(|_| options.cmpc_gap) {
+        Some(dmpc) => Some(
+            CentralizedProblem::new(&scenario.network, scenario.sample_time_s, *dmpc.tuning())
+                .map_err(Failure::Oracle)?,
+        ),
+        None => None,
+    };
+    let mut admm_log = match built.dmpc() {
+        Some(_) => Some(AdmmLog::create(&out_dir.join("admm.csv"))?),
+        None => None,
+    };
+    let controller_name = built.as_controller().name().to_owned();
+    let mut diagnostic_names = built.as_controller().diagnostic_names();
+    let controller_diagnostics = diagnostic_names.len();
+    if oracle.is_some() {
+        diagnostic_names.extend(CMPC_GAP_COLUMNS.map(str::to_owned));
+    }
     let decided_inputs: Vec<String> = wiring.inputs[1..].iter().map(|(n, _)| n.clone()).collect();
 
     let mut header = vec!["time".to_owned()];
@@ -642,18 +719,18 @@ fn simulate(
         }
         let measurement = wiring.measurement(t, &y);
         let clock = Instant::now();
-        let decided = controller.decide(&measurement);
+        let decided = built.as_controller().decide(&measurement);
         let controller_s = clock.elapsed().as_secs_f64();
         if options.dump_instances {
-            dump_problems(out_dir, k, controller.last_problems())?;
+            dump_problems(out_dir, k, built.as_controller().last_problems())?;
         }
-        let decision = match decided {
-            Ok(d) => match check_decision(&d, &decided_inputs, diagnostic_names.len()) {
+        let mut decision = match decided {
+            Ok(d) => match check_decision(&d, &decided_inputs, controller_diagnostics) {
                 Ok(()) => d,
                 Err(what) => {
                     results.write_row(&row(t, &y, None))?;
                     return Err(Failure::Decision {
-                        controller: controller.name().to_owned(),
+                        controller: controller_name,
                         time_s: t,
                         what,
                     });
@@ -662,12 +739,35 @@ fn simulate(
             Err(source) => {
                 results.write_row(&row(t, &y, None))?;
                 return Err(Failure::Controller {
-                    controller: controller.name().to_owned(),
+                    controller: controller_name,
                     time_s: t,
                     source,
                 });
             }
         };
+        if let Some(dmpc) = built.dmpc() {
+            if let (Some(log), Some(report)) = (admm_log.as_mut(), dmpc.last_report()) {
+                log.write(t, report)?;
+                record.admm.push(AdmmStep::of(t, report));
+            }
+            if let Some(oracle) = &oracle {
+                let gap = dmpc
+                    .last_snapshot()
+                    .ok_or_else(|| "DMPC kept no snapshot of its decision".to_owned())
+                    .and_then(|snapshot| oracle.oracle(snapshot, &dmpc.tuning().sqp));
+                match gap {
+                    Ok(gap) => decision
+                        .diagnostics
+                        .extend([gap.relative_gap, termination_code(&gap.termination)]),
+                    Err(why) => {
+                        let line = format!("t = {t} s: CMPC oracle: {why}");
+                        progress.println(&format!("dhn: warning: {line}"));
+                        record.warn(line);
+                        decision.diagnostics.extend([f64::NAN, f64::NAN]);
+                    }
+                }
+            }
+        }
         let mut u = vec![
             scenario.ambient_k.value_at(t),
             decision.supply_temp_set_k,

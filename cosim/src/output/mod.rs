@@ -1,7 +1,9 @@
 //! What `dhn run` writes: `results.csv` and `timings.csv` ([`CsvLog`]),
-//! `summary.json` ([`RunSummary`]), the metrics of SPEC §5.4
-//! ([`metrics`]), the plots ([`plots`]) and the progress bar.
+//! `admm.csv` of a DMPC run ([`admm`]), `summary.json` ([`RunSummary`]),
+//! the metrics of SPEC §5.4 ([`metrics`]), the plots ([`plots`]) and the
+//! progress bar.
 
+pub mod admm;
 pub mod metrics;
 pub mod plots;
 mod progress;
@@ -10,6 +12,7 @@ mod summary;
 
 use std::path::{Path, PathBuf};
 
+pub use admm::{AdmmLog, AdmmStep, AdmmSummary};
 pub use metrics::{BuildingMetrics, Metrics};
 pub use progress::Progress;
 pub use results::CsvLog;

@@ -8,6 +8,10 @@
 //!   over (ṁ_U(t_k+1) is the flow over [t_k, t_k+1): inputs are held).
 //! * `producer`: the delivered supply temperature (above) and the
 //!   producer flow, as steps (below).
+//! * `admm` (DMPC runs, [`draw_admm`]): the paper's Fig. 6 — the
+//!   shared-variable mismatch, the final primal residual ‖r‖₂ of each class
+//!   at every step on a log scale (above), and the ADMM iterations per step
+//!   against i_max (below).
 //!
 //! Text is drawn with DejaVu Sans, embedded in the binary and registered
 //! with plotters' `ab_glyph` renderer, so no system font is needed.
@@ -67,6 +71,89 @@ pub struct PlotData<'a> {
     pub supply_temp_k: &'a [f64],
     /// HP.m_flow [kg/s].
     pub producer_flow_kg_s: &'a [f64],
+}
+
+/// The ADMM convergence of a DMPC run, one value per decision t_0..t_n−1.
+#[derive(Debug, Clone)]
+pub struct AdmmPlotData<'a> {
+    /// t_k [s].
+    pub time_s: &'a [f64],
+    /// The scenario's duration [s] (the time axis' end).
+    pub duration_s: f64,
+    /// Final ‖r_T‖₂ [K].
+    pub primal_temp_k: &'a [f64],
+    /// Final ‖r_ṁ‖₂ [kg/s].
+    pub primal_flow_kg_s: &'a [f64],
+    /// ADMM iterations.
+    pub iterations: &'a [f64],
+    /// The iteration limit i_max.
+    pub max_iterations: usize,
+}
+
+/// Draws `admm.png` and `admm.svg` into `dir`; returns the files written.
+pub fn draw_admm(dir: &Path, data: &AdmmPlotData<'_>) -> Result<Vec<PathBuf>, OutputError> {
+    register()?;
+    let hours: Vec<f64> = data.time_s.iter().map(|t| t / 3600.0).collect();
+    let positive = |y: &[f64]| -> Vec<(f64, f64)> {
+        hours
+            .iter()
+            .zip(y)
+            .filter(|(_, v)| v.is_finite() && **v > 0.0)
+            .map(|(t, v)| (*t, *v))
+            .collect()
+    };
+    // Iterations over [t_k, t_k+1), the last one to the end of the run.
+    let mut ends = hours.clone();
+    ends.push(data.duration_s / 3600.0);
+    let mut iterations = data.iterations.to_vec();
+    if let Some(last) = iterations.last().copied() {
+        iterations.push(last);
+    }
+    // Iteration limits are small: the conversion is exact.
+    let limit = data.max_iterations as f64;
+    let figure = Figure {
+        panels: vec![
+            Panel {
+                title: "Shared-variable mismatch (final primal residual per step)".to_owned(),
+                y_label: "‖r‖₂ [K], [kg/s]".to_owned(),
+                traces: vec![
+                    Trace::line(
+                        "r_T [K]".to_owned(),
+                        positive(data.primal_temp_k),
+                        COLOURS[0],
+                    ),
+                    Trace::line(
+                        "r_ṁ [kg/s]".to_owned(),
+                        positive(data.primal_flow_kg_s),
+                        COLOURS[1],
+                    ),
+                ],
+                log_y: true,
+            },
+            Panel {
+                title: "ADMM iterations per step".to_owned(),
+                y_label: "Iterations".to_owned(),
+                traces: vec![
+                    Trace::line(
+                        "iterations".to_owned(),
+                        stairs_from_start(&ends, &iterations, |v| v),
+                        COLOURS[0],
+                    ),
+                    Trace {
+                        dashed: true,
+                        ..Trace::line(
+                            "i_max".to_owned(),
+                            vec![(0.0, limit), (data.duration_s / 3600.0, limit)],
+                            BLACK,
+                        )
+                    },
+                ],
+                log_y: false,
+            },
+        ],
+        x_max_h: data.duration_s / 3600.0,
+    };
+    figure.save(dir, "admm", PRODUCER_SIZE)
 }
 
 /// Draws every plot into `dir`; returns the files written.
@@ -129,6 +216,7 @@ pub fn draw(dir: &Path, data: &PlotData<'_>) -> Result<Vec<PathBuf>, OutputError
             title: "Building temperatures".to_owned(),
             y_label: "Temperature [°C]".to_owned(),
             traces: temps,
+            log_y: false,
         }],
         x_max_h,
     };
@@ -138,6 +226,7 @@ pub fn draw(dir: &Path, data: &PlotData<'_>) -> Result<Vec<PathBuf>, OutputError
             title: "User flows".to_owned(),
             y_label: "Flow [kg/s]".to_owned(),
             traces: flows,
+            log_y: false,
         }],
         x_max_h,
     };
@@ -152,6 +241,7 @@ pub fn draw(dir: &Path, data: &PlotData<'_>) -> Result<Vec<PathBuf>, OutputError
                     points(&hours, data.supply_temp_k, celsius),
                     colour(0),
                 )],
+                log_y: false,
             },
             Panel {
                 title: "Producer flow".to_owned(),
@@ -161,6 +251,7 @@ pub fn draw(dir: &Path, data: &PlotData<'_>) -> Result<Vec<PathBuf>, OutputError
                     stairs_from_end(&hours, data.producer_flow_kg_s),
                     colour(1),
                 )],
+                log_y: false,
             },
         ],
         x_max_h,
@@ -240,6 +331,8 @@ struct Panel {
     title: String,
     y_label: String,
     traces: Vec<Trace>,
+    /// A logarithmic y axis (non-positive values must be left out).
+    log_y: bool,
 }
 
 #[derive(Debug, Clone)]
@@ -271,7 +364,11 @@ impl Figure {
         root.fill(&WHITE).map_err(|e| e.to_string())?;
         let areas = root.split_evenly((self.panels.len().max(1), 1));
         for (panel, area) in self.panels.iter().zip(&areas) {
-            draw_panel(area, panel, self.x_max_h).map_err(|e| e.to_string())?;
+            if panel.log_y {
+                draw_log_panel(area, panel, self.x_max_h).map_err(|e| e.to_string())?;
+            } else {
+                draw_panel(area, panel, self.x_max_h).map_err(|e| e.to_string())?;
+            }
         }
         Ok(())
     }
@@ -352,6 +449,84 @@ fn draw_panel<DB: DrawingBackend>(
     Ok(())
 }
 
+/// The y range of positive traces on a log axis: whole decades around
+/// the data.
+fn log_y_range(traces: &[Trace]) -> (f64, f64) {
+    let (lo, hi) = traces
+        .iter()
+        .flat_map(|t| t.points.iter().map(|p| p.1))
+        .filter(|v| v.is_finite() && *v > 0.0)
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), v| {
+            (lo.min(v), hi.max(v))
+        });
+    if !lo.is_finite() {
+        return (1e-3, 1.0);
+    }
+    let (lo, hi) = (
+        10f64.powf(lo.log10().floor()),
+        10f64.powf(hi.log10().ceil()),
+    );
+    if hi <= lo {
+        (lo / 10.0, hi * 10.0)
+    } else {
+        (lo, hi)
+    }
+}
+
+fn draw_log_panel<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    panel: &Panel,
+    x_max_h: f64,
+) -> Result<(), DrawingAreaErrorKind<DB::ErrorType>> {
+    let (y0, y1) = log_y_range(&panel.traces);
+    let x_max = if x_max_h > 0.0 { x_max_h } else { 1.0 };
+    let mut chart = ChartBuilder::on(area)
+        .caption(&panel.title, (FAMILY, 22))
+        .margin(12)
+        .x_label_area_size(45)
+        .y_label_area_size(65)
+        .build_cartesian_2d(0.0..x_max, (y0..y1).log_scale())?;
+    chart
+        .configure_mesh()
+        .x_desc("Time [h]")
+        .y_desc(panel.y_label.as_str())
+        .x_labels(13)
+        .y_labels(8)
+        .x_label_formatter(&|x| format!("{x}"))
+        .y_label_formatter(&|y| format!("{y:.0e}"))
+        .label_style((FAMILY, 15))
+        .axis_desc_style((FAMILY, 17))
+        .light_line_style(RGBColor(235, 235, 235))
+        .bold_line_style(RGBColor(210, 210, 210))
+        .draw()?;
+    for trace in &panel.traces {
+        let colour = trace.colour;
+        chart
+            .draw_series(LineSeries::new(
+                trace.points.clone(),
+                colour.stroke_width(2),
+            ))?
+            .label(trace.label.as_str())
+            .legend(move |(x, y)| {
+                PathElement::new(vec![(x, y), (x + 24, y)], colour.stroke_width(2))
+            });
+        chart.draw_series(
+            trace
+                .points
+                .iter()
+                .map(|p| Circle::new(*p, 2, colour.filled())),
+        )?;
+    }
+    chart
+        .configure_series_labels()
+        .position(SeriesLabelPosition::UpperRight)
+        .background_style(WHITE.mix(0.85))
+        .border_style(RGBColor(160, 160, 160))
+        .label_font((FAMILY, 15))
+        .draw()?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -389,8 +564,18 @@ mod tests {
             supply_temp_k: &temp,
             producer_flow_kg_s: &flow,
         };
-        let files = draw(dir.path(), &data).expect("plots");
+        let mut files = draw(dir.path(), &data).expect("plots");
         assert_eq!(files.len(), 6);
+        let admm = AdmmPlotData {
+            time_s: &t[..2],
+            duration_s: 1800.0,
+            primal_temp_k: &[0.5, 0.02],
+            primal_flow_kg_s: &[0.0, 1e-3],
+            iterations: &[24.0, 9.0],
+            max_iterations: 30,
+        };
+        files.extend(draw_admm(dir.path(), &admm).expect("admm plot"));
+        assert_eq!(files.len(), 8);
         for f in files {
             let bytes = std::fs::read(&f).expect("plot file");
             assert!(

@@ -4,7 +4,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::{Metrics, OutputError};
+use super::{AdmmSummary, Metrics, OutputError};
 
 /// How a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -50,6 +50,9 @@ pub struct RunSummary {
     pub simulated_s: f64,
     /// Metrics over the communication points reached.
     pub metrics: Metrics,
+    /// ADMM iterations and stopping of a DMPC run (absent otherwise).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub admm: Option<AdmmSummary>,
     /// Warnings the FMU or the master reported.
     pub warnings: Vec<String>,
     /// Wall-clock figures.

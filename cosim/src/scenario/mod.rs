@@ -17,15 +17,19 @@
 //! bad value and what was expected. Temperatures are °C in the file
 //! (fields ending in `_c`) and K from [`Scenario`] on.
 
+mod controller;
 mod signal;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use controller::{Controller, DecMpc, DecMpcTuning, OpenLoop, Profile};
+use ::controller::{OpenLoop, Profile};
 use models::{celsius_to_kelvin, Network, ProducerMode};
 use serde::Deserialize;
 
+pub use controller::{
+    BuiltController, ControllerConfig, ControllerSpec, DecMpcSpec, DmpcSpec, OpenLoopSpec,
+};
 pub use signal::{PerBuilding, Signal};
 
 /// Relative tolerance on duration / T_s being an integer.
@@ -160,84 +164,6 @@ pub struct ProducerSpec {
     pub initial_flow_kg_s: f64,
 }
 
-/// The controller, tagged by `kind`; each kind carries its own tuning in
-/// its own struct (a new controller is a new variant and a new arm in
-/// [`ControllerSpec::KINDS`] and its `Deserialize`).
-#[derive(Debug, Clone, PartialEq)]
-pub enum ControllerSpec {
-    /// `"kind": "open_loop"`.
-    OpenLoop(OpenLoopSpec),
-    /// `"kind": "decmpc"`.
-    DecMpc(DecMpcSpec),
-}
-
-impl ControllerSpec {
-    /// The `kind` of every controller.
-    pub const KINDS: [&'static str; 2] = ["open_loop", "decmpc"];
-}
-
-/// Reads `kind`, then the rest of the object as that kind's struct, with
-/// the field paths kept (serde's internally tagged enums lose them).
-impl<'de> Deserialize<'de> for ControllerSpec {
-    fn deserialize<D: serde::Deserializer<'de>>(deserializer: D) -> Result<Self, D::Error> {
-        use serde::de::Error as _;
-        let mut value = serde_json::Value::deserialize(deserializer)?;
-        let kinds = ControllerSpec::KINDS
-            .iter()
-            .map(|k| format!("`{k}`"))
-            .collect::<Vec<_>>()
-            .join(", ");
-        let kind = match value.as_object_mut().map(|o| o.remove("kind")) {
-            Some(Some(serde_json::Value::String(kind))) => kind,
-            Some(Some(other)) => {
-                return Err(D::Error::custom(format!(
-                    "at `kind`: {other}: expected one of {kinds}"
-                )))
-            }
-            Some(None) => {
-                return Err(D::Error::custom(format!(
-                    "missing field `kind`: expected one of {kinds}"
-                )))
-            }
-            None => {
-                return Err(D::Error::custom(format!(
-                    "{value}: expected an object with a `kind` ({kinds})"
-                )))
-            }
-        };
-        match kind.as_str() {
-            "open_loop" => signal::from_value_tracked(value).map(ControllerSpec::OpenLoop),
-            "decmpc" => signal::from_value_tracked(value).map(ControllerSpec::DecMpc),
-            other => Err(D::Error::custom(format!(
-                "at `kind`: unknown controller `{other}`: expected one of {kinds}"
-            ))),
-        }
-    }
-}
-
-/// Scheduled set-points, no feedback ([`controller::OpenLoop`]).
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct OpenLoopSpec {
-    /// Requested supply temperature [°C].
-    pub supply_temp_c: Signal,
-    /// Requested producer flow [kg/s].
-    pub producer_flow_kg_s: Signal,
-    /// Valve flow requests [kg/s]: one signal for all or by building.
-    pub flow_requests_kg_s: PerBuilding<Signal>,
-}
-
-/// Every building alone ([`controller::DecMpc`], SPEC §3.2); the producer
-/// should be in reactive mode.
-#[derive(Debug, Clone, PartialEq, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct DecMpcSpec {
-    /// Weights, horizon, discretization and SQP settings (paper Table IV by
-    /// default).
-    #[serde(default)]
-    pub tuning: DecMpcTuning,
-}
-
 /// Output options.
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -277,15 +203,6 @@ pub struct ProducerSettings {
     pub initial_supply_temp_k: f64,
     /// Producer flow set-point before the first decision [kg/s].
     pub initial_flow_kg_s: f64,
-}
-
-/// The controller of a scenario, in SI units.
-#[derive(Debug, Clone, PartialEq)]
-pub enum ControllerConfig {
-    /// Scheduled set-points.
-    OpenLoop(OpenLoop),
-    /// DecMPC with its tuning.
-    DecMpc(DecMpcTuning),
 }
 
 /// A loaded and checked scenario, in SI units.
@@ -487,13 +404,30 @@ impl Scenario {
                 })
             }
             ControllerSpec::DecMpc(DecMpcSpec { tuning }) => {
-                tuning.validate().map_err(|why| ScenarioError::Invalid {
-                    file: path.to_owned(),
-                    field: "controller.tuning".to_owned(),
-                    value: why,
-                    expected: "valid DecMPC tuning".to_owned(),
-                })?;
+                controller::check_tuning(path, "sqp.", || tuning.sqp.validate())?;
+                controller::check_tuning(path, "", || tuning.validate())?;
                 ControllerConfig::DecMpc(*tuning)
+            }
+            ControllerSpec::Dmpc(DmpcSpec { tuning })
+            | ControllerSpec::Cmpc(DmpcSpec { tuning }) => {
+                let (kind, config) = match &file.controller {
+                    ControllerSpec::Dmpc(_) => ("dmpc", ControllerConfig::Dmpc(*tuning)),
+                    _ => ("cmpc", ControllerConfig::Cmpc(*tuning)),
+                };
+                controller::check_tuning(path, "sqp.", || tuning.sqp.validate())?;
+                controller::check_tuning(path, "", || tuning.validate())?;
+                // The first building plans the producer's set-points.
+                if producer.mode != ProducerMode::Setpoint {
+                    return Err(ScenarioError::Invalid {
+                        file: path.to_owned(),
+                        field: "producer.mode".to_owned(),
+                        value: format!("{:?}", producer_mode_name(producer.mode)),
+                        expected: format!(
+                            "\"setpoint\" for the `{kind}` controller (it plans the producer's supply temperature and flow)"
+                        ),
+                    });
+                }
+                config
             }
         };
 
@@ -532,33 +466,14 @@ impl Scenario {
             .map(|b| b.name.clone())
             .collect()
     }
+}
 
-    /// A fresh controller for a run of this scenario.
-    pub fn build_controller(&self) -> Result<Box<dyn Controller>, ScenarioError> {
-        let invalid = |why: String| ScenarioError::Invalid {
-            file: self.path.clone(),
-            field: "controller".to_owned(),
-            value: why,
-            expected: "a controller that fits the network".to_owned(),
-        };
-        Ok(match &self.controller {
-            ControllerConfig::OpenLoop(open_loop) => Box::new(open_loop.clone()),
-            ControllerConfig::DecMpc(tuning) => Box::new(
-                DecMpc::new(
-                    self.network.clone(),
-                    self.sample_time_s,
-                    self.ambient_k.clone(),
-                    self.setpoints_k.clone(),
-                    *tuning,
-                    (
-                        self.producer.initial_supply_temp_k,
-                        self.producer.initial_flow_kg_s,
-                    ),
-                )
-                .map_err(invalid)?,
-            ),
-        })
-    }
+/// The name of a producer mode as a scenario writes it.
+fn producer_mode_name(mode: ProducerMode) -> String {
+    serde_json::to_value(mode)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_owned))
+        .unwrap_or_else(|| format!("{mode:?}"))
 }
 
 /// Parses scenario JSON, errors carrying the field path and the position.

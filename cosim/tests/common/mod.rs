@@ -40,3 +40,26 @@ pub fn dhn(args: &[&str]) -> Output {
 pub fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
+
+/// The repository's scenario `relative` (e.g. `scenarios/paper/dmpc-10h.json`)
+/// with its network path made absolute and `edit` applied, written into
+/// `dir` as `scenario.json`.
+pub fn scenario_copy(
+    dir: &Path,
+    relative: &str,
+    edit: impl FnOnce(&mut serde_json::Value),
+) -> PathBuf {
+    let source = repo().join(relative);
+    let text = std::fs::read_to_string(&source).expect("the scenario");
+    let mut value: serde_json::Value = serde_json::from_str(&text).expect("valid JSON");
+    let network = value["network"]
+        .as_str()
+        .expect("a network path")
+        .to_owned();
+    let parent = source.parent().expect("a scenario directory");
+    value["network"] = serde_json::Value::String(parent.join(network).display().to_string());
+    edit(&mut value);
+    let path = dir.join("scenario.json");
+    std::fs::write(&path, serde_json::to_string_pretty(&value).expect("JSON")).expect("write");
+    path
+}
