@@ -146,3 +146,31 @@ fn dmpc_10h_shares_the_flow_and_is_fairer_than_decmpc() {
     assert!(stopped >= 0.9, "ADMM stopped before i_max on {stopped}");
     assert!(mean <= 15.0, "mean ADMM iterations {mean}");
 }
+
+/// Runs a paper scenario with the per-step CMPC oracle and returns the
+/// share of steps whose DMPC plan is within 1 % of the centralized optimum.
+fn share_within_one_percent_of_cmpc(name: &str) -> f64 {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let scenario = repo().join(format!("scenarios/paper/{name}.json"));
+    let out = dhn(&[
+        "run",
+        scenario.to_str().expect("utf-8"),
+        "--out",
+        dir.path().to_str().expect("utf-8"),
+        "--quiet",
+        "--cmpc-gap",
+    ]);
+    assert!(out.status.success(), "{name}: {}", text(&out.stderr));
+    let c = columns(&dir.path().join("results.csv"));
+    let gaps = &c["ctrl.cmpc_gap"][..c["time"].len() - 1];
+    assert!(gaps.iter().all(|g| g.is_finite()), "{name}: {gaps:?}");
+    gaps.iter().filter(|g| **g <= 0.01).count() as f64 / gaps.len() as f64
+}
+
+#[test]
+fn cmpc_from_the_dmpc_plan_is_at_most_one_percent_cheaper() {
+    for name in ["dmpc-10h", "dmpc-24h"] {
+        let share = share_within_one_percent_of_cmpc(name);
+        assert!(share >= 0.9, "{name}: within 1 % of CMPC on {share} of the steps");
+    }
+}

@@ -137,6 +137,10 @@ impl Admm {
         let n = agents.len();
         let edges = n.saturating_sub(1);
         let steps = self.duals.first().map_or(0, |d| d.supply_flow_kg_s.len());
+        let sqp = &SqpSettings {
+            max_iterations: self.settings.subproblem_iterations,
+            ..*sqp
+        };
         let p = (2 * steps * edges) as f64;
         // Latest copies on each edge: upstream side (of building e) and
         // downstream side (of building e + 1).

@@ -152,6 +152,17 @@ pub struct AdmmSettings {
     pub stopping: Stopping,
     /// Iteration limit i_max per time step.
     pub max_iterations: usize,
+    /// SQP iterations of a subproblem per ADMM iteration. A subproblem need
+    /// not be solved exactly within ADMM: the next ADMM iteration continues
+    /// from its plan (inexact ADMM). Two cost little in accuracy (the paper
+    /// scenarios' ADMM statistics and the CMPC gap are unchanged) and keep
+    /// the slow subproblem from dominating the time.
+    #[serde(default = "default_subproblem_iterations")]
+    pub subproblem_iterations: usize,
+}
+
+fn default_subproblem_iterations() -> usize {
+    2
 }
 
 impl Default for AdmmSettings {
@@ -170,6 +181,7 @@ impl Default for AdmmSettings {
                 dual_rel: 0.01,
             },
             max_iterations: 30,
+            subproblem_iterations: default_subproblem_iterations(),
         }
     }
 }
@@ -190,6 +202,7 @@ impl AdmmSettings {
                 flow_kg_s: 0.03,
             },
             max_iterations: 60,
+            subproblem_iterations: default_subproblem_iterations(),
         }
     }
 
@@ -211,6 +224,9 @@ impl AdmmSettings {
         };
         positive("penalty_temp", self.penalty_temp)?;
         positive("penalty_flow", self.penalty_flow)?;
+        if self.subproblem_iterations == 0 {
+            return Err("admm.subproblem_iterations = 0: expected at least 1".to_owned());
+        }
         if self.max_iterations == 0 {
             return Err("admm.max_iterations = 0: expected at least 1".to_owned());
         }
@@ -272,10 +288,8 @@ pub struct DmpcTuning {
     pub horizon_steps: usize,
     /// Discretization of the prediction models.
     pub discretization: Discretization,
-    /// SQP settings of every subproblem solve. The default caps the SQP at
-    /// 10 iterations: a subproblem within ADMM need not be solved exactly
-    /// (the next ADMM iteration continues from its plan), and the rare
-    /// subproblem that converges slowly would otherwise dominate the time.
+    /// SQP settings of every NLP solve (a DMPC subproblem's iterations per
+    /// ADMM iteration are capped by `admm.subproblem_iterations`).
     pub sqp: SqpSettings,
     /// ADMM settings.
     pub admm: AdmmSettings,
@@ -288,10 +302,7 @@ impl Default for DmpcTuning {
             rate_limits: RateLimits::default(),
             horizon_steps: 4,
             discretization: Discretization::ImplicitEuler,
-            sqp: SqpSettings {
-                max_iterations: 10,
-                ..SqpSettings::default()
-            },
+            sqp: SqpSettings::default(),
             admm: AdmmSettings::default(),
         }
     }
