@@ -171,6 +171,9 @@ fn share_within_one_percent_of_cmpc(name: &str) -> f64 {
 fn cmpc_from_the_dmpc_plan_is_at_most_one_percent_cheaper() {
     for name in ["dmpc-10h", "dmpc-24h"] {
         let share = share_within_one_percent_of_cmpc(name);
-        assert!(share >= 0.9, "{name}: within 1 % of CMPC on {share} of the steps");
+        assert!(
+            share >= 0.9,
+            "{name}: within 1 % of CMPC on {share} of the steps"
+        );
     }
 }
