@@ -2,6 +2,7 @@
 //! and the summary.
 
 use super::*;
+
 /// The series of a run, kept for the metrics and the plots.
 #[derive(Debug)]
 pub(super) struct Record {

@@ -3,6 +3,7 @@
 
 use super::record::Picks;
 use super::*;
+
 /// Value references and positions the loop needs, looked up by name once.
 #[derive(Debug)]
 pub(super) struct Wiring {
