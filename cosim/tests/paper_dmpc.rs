@@ -3,24 +3,12 @@
 //! run through the plant FMU.
 
 use std::fs;
-use std::path::Path;
 
 use cosim::scenario::ControllerConfig;
-use cosim::{Scenario, ScenarioError};
+use cosim::Scenario;
 
 mod common;
-use common::{dhn, repo, scenario_copy, text};
-
-fn load_error(path: &Path) -> String {
-    let err: ScenarioError = Scenario::load(path).expect_err("an invalid scenario");
-    let mut message = err.to_string();
-    let mut source = std::error::Error::source(&err);
-    while let Some(s) = source {
-        message.push_str(&format!(": {s}"));
-        source = s.source();
-    }
-    message
-}
+use common::{dhn, load_error, repo, scenario_copy, text};
 
 #[test]
 fn the_paper_and_scale_scenarios_load_with_the_default_tuning() {

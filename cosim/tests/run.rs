@@ -9,10 +9,10 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use cosim::{Scenario, ScenarioError};
+use cosim::Scenario;
 
 mod common;
-use common::{dhn, repo, text};
+use common::{dhn, load_error, repo, text};
 
 fn open_loop_24h() -> PathBuf {
     repo().join("scenarios/open-loop/24h.json")
@@ -34,17 +34,6 @@ fn scenario_with(dir: &Path, edit: impl FnOnce(&mut serde_json::Value)) -> PathB
     let path = dir.join("scenario.json");
     fs::write(&path, serde_json::to_string_pretty(&value).expect("JSON")).expect("write");
     path
-}
-
-fn load_error(path: &Path) -> String {
-    let err: ScenarioError = Scenario::load(path).expect_err("an invalid scenario");
-    let mut message = err.to_string();
-    let mut source = std::error::Error::source(&err);
-    while let Some(s) = source {
-        message.push_str(&format!(": {s}"));
-        source = s.source();
-    }
-    message
 }
 
 fn summary(dir: &Path) -> serde_json::Value {

@@ -63,3 +63,15 @@ pub fn scenario_copy(
     std::fs::write(&path, serde_json::to_string_pretty(&value).expect("JSON")).expect("write");
     path
 }
+
+/// The whole error chain of loading an invalid scenario.
+pub fn load_error(path: &Path) -> String {
+    let err: cosim::ScenarioError = cosim::Scenario::load(path).expect_err("an invalid scenario");
+    let mut message = err.to_string();
+    let mut source = std::error::Error::source(&err);
+    while let Some(s) = source {
+        message.push_str(&format!(": {s}"));
+        source = s.source();
+    }
+    message
+}
