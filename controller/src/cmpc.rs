@@ -24,7 +24,7 @@ use crate::dmpc::{
     Snapshot,
 };
 use crate::nmpc::{Dynamics, Horizon, LinearRow, Sqp, SqpResult, SqpSettings, Termination};
-use crate::{Controller, ControllerError, Decision, Measurement, Profile};
+use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
 /// The buildings' models side by side.
 #[derive(Debug, Clone)]
@@ -406,6 +406,15 @@ impl Controller for Cmpc {
                 if failed { 1.0 } else { 0.0 },
                 plan_cost,
             ],
+            health: DecisionHealth {
+                solves: 1,
+                unconverged: usize::from(
+                    !failed && solved.sqp.termination != Termination::Converged,
+                ),
+                failed: usize::from(failed),
+                fallbacks: usize::from(failed),
+                coordination_unconverged: false,
+            },
         })
     }
 }

@@ -7,7 +7,7 @@ use models::{Network, Segment, StateLayout};
 
 use crate::building::{termination_code, BuildingInstance, DecMpcTuning};
 use crate::nmpc::{Sqp, Termination};
-use crate::{Controller, ControllerError, Decision, Measurement, Profile};
+use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
 /// The decentralized controller.
 #[derive(Debug)]
@@ -116,6 +116,7 @@ impl Controller for DecMpc {
         let ambient: Vec<f64> = (0..=k).map(|j| self.ambient_k.value_at(at(j))).collect();
         let mut requests = Vec::with_capacity(self.layout.buildings());
         let mut diagnostics = Vec::new();
+        let mut health = DecisionHealth::default();
         self.instances.clear();
         for i in 0..self.layout.buildings() {
             let t = |s: Segment| m.temps_k[self.layout.at(i, s)];
@@ -156,6 +157,13 @@ impl Controller for DecMpc {
                 }
                 (next, true)
             };
+            health.solves += 1;
+            match solved.sqp.termination {
+                Termination::Converged => {}
+                Termination::QpFailed(_) => health.failed += 1,
+                _ => health.unconverged += 1,
+            }
+            health.fallbacks += usize::from(fallback);
             requests.push(flow.clamp(0.0, solved.max_flow_kg_s));
             diagnostics.extend([
                 termination_code(&solved.sqp.termination),
@@ -170,6 +178,7 @@ impl Controller for DecMpc {
             producer_flow_set_kg_s: self.producer_set.1,
             flow_requests_kg_s: requests,
             diagnostics,
+            health,
         })
     }
 }

@@ -58,6 +58,28 @@ pub struct Decision {
     pub flow_requests_kg_s: Vec<f64>,
     /// Diagnostics, one per name of [`Controller::diagnostic_names`].
     pub diagnostics: Vec<f64>,
+    /// How the decision came about: solves, their outcomes, fallbacks.
+    pub health: DecisionHealth,
+}
+
+/// What went into a decision, for a run's summary to count: a run whose
+/// solves failed or fell back must not look like a clean one.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct DecisionHealth {
+    /// Optimization problems solved for this decision (NLP solves, one per
+    /// building and coordination round for DMPC).
+    pub solves: usize,
+    /// Solves that stopped without meeting their stopping rule but left a
+    /// usable point (iteration or line-search limit).
+    pub unconverged: usize,
+    /// Solves that failed (no usable result).
+    pub failed: usize,
+    /// Moves of this decision that came from a previous plan instead of
+    /// this step's solution (per building, or the whole decision).
+    pub fallbacks: usize,
+    /// Whether a coordination (DMPC) stopped at its round limit instead of
+    /// its stopping rule.
+    pub coordination_unconverged: bool,
 }
 
 /// Why a controller could not decide.

@@ -1,6 +1,6 @@
 //! The open-loop controller: set-points from schedules, no feedback.
 
-use crate::{Controller, ControllerError, Decision, Measurement, Profile};
+use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
 /// Applies scheduled set-points regardless of the measurement.
 #[derive(Debug, Clone, PartialEq)]
@@ -40,6 +40,7 @@ impl Controller for OpenLoop {
                 .map(|p| p.value_at(t))
                 .collect(),
             diagnostics: Vec::new(),
+            health: DecisionHealth::default(),
         })
     }
 }

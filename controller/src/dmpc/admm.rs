@@ -60,6 +60,13 @@ pub struct AdmmReport {
     pub subproblems: Vec<Termination>,
     /// SQP iterations of every building, summed over the ADMM iterations.
     pub sqp_iterations: Vec<usize>,
+    /// Subproblem solves, over all buildings and iterations.
+    pub subproblem_solves: usize,
+    /// Of those, the ones stopped by the SQP's iteration or line-search
+    /// limit (expected in inexact ADMM: few SQP iterations per update).
+    pub subproblem_unconverged: usize,
+    /// Of those, the ones that failed (the building kept its plan).
+    pub subproblem_failed: usize,
 }
 
 impl AdmmReport {
@@ -153,6 +160,7 @@ impl Admm {
         let mut history = Vec::new();
         let mut subproblems = vec![Termination::Converged; n];
         let mut sqp_iterations = vec![0; n];
+        let (mut solves, mut unconverged, mut failed) = (0, 0, 0);
         let mut previous_primal = [f64::INFINITY; 2];
         let mut termination = AdmmTermination::MaxIterations;
         for iteration in 1..=limit {
@@ -175,6 +183,12 @@ impl Admm {
                     sqp,
                 );
                 sqp_iterations[i] += solved.iterations;
+                solves += 1;
+                match solved.termination {
+                    Termination::Converged => {}
+                    Termination::QpFailed(_) => failed += 1,
+                    _ => unconverged += 1,
+                }
                 subproblems[i] = solved.termination;
                 if i > 0 {
                     let new = agents[i].shared(Side::Upstream);
@@ -277,6 +291,9 @@ impl Admm {
             history,
             subproblems,
             sqp_iterations,
+            subproblem_solves: solves,
+            subproblem_unconverged: unconverged,
+            subproblem_failed: failed,
         }
     }
 }

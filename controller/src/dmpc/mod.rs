@@ -28,7 +28,7 @@ use models::{Network, Segment, StateLayout};
 
 use crate::building::termination_code;
 use crate::nmpc::Termination;
-use crate::{Controller, ControllerError, Decision, Measurement, Profile};
+use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
 /// What the buildings knew and planned at one decision: enough to rebuild
 /// the centralized problem from the same state (the CMPC oracle).
@@ -330,6 +330,13 @@ impl Controller for Dmpc {
             diagnostics.push(termination_code(t));
             diagnostics.push(*it as f64);
         }
+        let health = DecisionHealth {
+            solves: report.subproblem_solves,
+            unconverged: report.subproblem_unconverged,
+            failed: report.subproblem_failed,
+            fallbacks: if failed { self.agents.len() } else { 0 },
+            coordination_unconverged: report.termination != AdmmTermination::Converged,
+        };
         self.last_snapshot = Some(Snapshot {
             plans: self.agents.iter().map(|a| a.plan.clone()).collect(),
             locals,
@@ -340,6 +347,7 @@ impl Controller for Dmpc {
             producer_flow_set_kg_s: m_hp,
             flow_requests_kg_s: flows,
             diagnostics,
+            health,
         })
     }
 }

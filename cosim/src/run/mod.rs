@@ -530,6 +530,7 @@ mod tests {
             producer_flow_set_kg_s: 15.0,
             flow_requests_kg_s: vec![1.0, 2.0],
             diagnostics: vec![f64::NAN],
+            health: controller::DecisionHealth::default(),
         };
         assert_eq!(check_decision(&good, &inputs, 1), Ok(()));
         let nan = Decision {
