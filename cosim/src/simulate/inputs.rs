@@ -1,0 +1,236 @@
+//! What goes into the FMU: values typed by their variable (start values
+//! and input cells) and the input CSV, held from row to row.
+
+use std::path::Path;
+
+use super::{SimulateError, StartValue, TIME_SLACK};
+use crate::fmi::{
+    Causality, FmiError, Instance, ModelDescription, ScalarVariable, SimpleTypeKind, VariableType,
+};
+
+/// A typed value for one variable.
+#[derive(Debug, Clone, PartialEq)]
+pub(super) enum Value {
+    Real(f64),
+    Integer(i32),
+    Boolean(bool),
+    String(String),
+}
+
+impl Value {
+    pub(super) fn set(&self, instance: &mut Instance, vr: u32) -> Result<(), FmiError> {
+        match self {
+            Self::Real(v) => instance.set_real(&[vr], &[*v]),
+            Self::Integer(v) => instance.set_integer(&[vr], &[*v]),
+            Self::Boolean(v) => instance.set_boolean(&[vr], &[*v]),
+            Self::String(v) => instance.set_string(&[vr], &[v.as_str()]),
+        }
+    }
+}
+
+/// Parses `text` as a value of `var`'s type (an Enumeration accepts an
+/// item's name or its integer value; a Boolean `true`, `false`, `1`, `0`).
+fn parse_value(md: &ModelDescription, var: &ScalarVariable, text: &str) -> Result<Value, String> {
+    let text = text.trim();
+    match &var.value {
+        VariableType::Real { .. } => text
+            .parse()
+            .map(Value::Real)
+            .map_err(|_| format!("expected a real number for the Real variable {}", var.name)),
+        VariableType::Integer { .. } => text
+            .parse()
+            .map(Value::Integer)
+            .map_err(|_| format!("expected an integer for the Integer variable {}", var.name)),
+        VariableType::Boolean { .. } => match text {
+            "true" | "1" => Ok(Value::Boolean(true)),
+            "false" | "0" => Ok(Value::Boolean(false)),
+            _ => Err(format!(
+                "expected true, false, 1 or 0 for the Boolean variable {}",
+                var.name
+            )),
+        },
+        VariableType::String { .. } => Ok(Value::String(text.to_owned())),
+        VariableType::Enumeration { declared_type, .. } => {
+            let items = match md.simple_type(declared_type).map(|t| &t.kind) {
+                Some(SimpleTypeKind::Enumeration { items, .. }) => items.as_slice(),
+                _ => &[],
+            };
+            if let Ok(v) = text.parse() {
+                return Ok(Value::Integer(v));
+            }
+            items
+                .iter()
+                .find(|i| i.name == text)
+                .map(|i| Value::Integer(i.value))
+                .ok_or_else(|| {
+                    let names: Vec<String> = items
+                        .iter()
+                        .map(|i| format!("{} ({})", i.name, i.value))
+                        .collect();
+                    format!(
+                        "expected an item of the enumeration {declared_type} of {}: {}",
+                        var.name,
+                        names.join(", ")
+                    )
+                })
+        }
+    }
+}
+
+pub(super) fn parse_start(
+    md: &ModelDescription,
+    start: &StartValue,
+) -> Result<(u32, Value), SimulateError> {
+    let error = |message: String| SimulateError::Start {
+        name: start.name.clone(),
+        value: start.value.clone(),
+        message,
+    };
+    let var = md
+        .variable(&start.name)
+        .ok_or_else(|| error("the FMU has no variable of that name".to_owned()))?;
+    if var.variability == crate::fmi::Variability::Constant {
+        return Err(error("the variable is a constant".to_owned()));
+    }
+    let value = parse_value(md, var, &start.value).map_err(error)?;
+    Ok((var.value_reference, value))
+}
+
+/// The input CSV: rows of typed values, held from each row's time to the
+/// next.
+#[derive(Debug, Clone, PartialEq)]
+pub struct InputTable {
+    names: Vec<String>,
+    vrs: Vec<u32>,
+    pub(super) times: Vec<f64>,
+    rows: Vec<Vec<Value>>,
+}
+
+impl InputTable {
+    /// Reads `path` against the FMU's inputs: a `time` column first, then
+    /// input variables by name; times strictly increasing.
+    pub fn from_csv(path: &Path, md: &ModelDescription) -> Result<Self, SimulateError> {
+        let error = |message: String| SimulateError::Input {
+            path: path.to_owned(),
+            message,
+        };
+        let mut reader = csv::ReaderBuilder::new()
+            .trim(csv::Trim::All)
+            .from_path(path)
+            .map_err(|e| error(e.to_string()))?;
+        let header = reader.headers().map_err(|e| error(e.to_string()))?.clone();
+        if header.get(0) != Some("time") {
+            return Err(error(format!(
+                "line 1: the first column is {:?}, expected \"time\"",
+                header.get(0).unwrap_or_default()
+            )));
+        }
+        let mut vars = Vec::new();
+        for name in header.iter().skip(1) {
+            let var = md.variable(name).ok_or_else(|| {
+                error(format!(
+                    "line 1: column {name:?}: the FMU has no variable of that name"
+                ))
+            })?;
+            if var.causality != Causality::Input {
+                return Err(error(format!(
+                    "line 1: column {name:?}: the variable is not an input"
+                )));
+            }
+            if vars.iter().any(|v: &&ScalarVariable| v.name == var.name) {
+                return Err(error(format!("line 1: column {name:?} appears twice")));
+            }
+            vars.push(var);
+        }
+        let mut table = Self {
+            names: vars.iter().map(|v| v.name.clone()).collect(),
+            vrs: vars.iter().map(|v| v.value_reference).collect(),
+            times: Vec::new(),
+            rows: Vec::new(),
+        };
+        for record in reader.records() {
+            let record = record.map_err(|e| error(e.to_string()))?;
+            let line = record.position().map_or(0, csv::Position::line);
+            let time_text = record.get(0).unwrap_or_default();
+            let time: f64 = time_text
+                .parse()
+                .ok()
+                .filter(|t: &f64| t.is_finite())
+                .ok_or_else(|| {
+                    error(format!("line {line}: time {time_text:?}: expected seconds"))
+                })?;
+            if let Some(&last) = table.times.last() {
+                if time <= last {
+                    return Err(error(format!(
+                        "line {line}: time {time} s is not after the previous row's {last} s: times must increase"
+                    )));
+                }
+            }
+            let values = vars
+                .iter()
+                .enumerate()
+                .map(|(i, var)| {
+                    let text = record.get(i + 1).unwrap_or_default();
+                    parse_value(md, var, text).map_err(|m| {
+                        error(format!("line {line}: column {}: {text:?}: {m}", var.name))
+                    })
+                })
+                .collect::<Result<Vec<_>, _>>()?;
+            table.times.push(time);
+            table.rows.push(values);
+        }
+        if table.times.is_empty() {
+            return Err(error("no rows after the header".to_owned()));
+        }
+        Ok(table)
+    }
+
+    /// The input variable names, in column order.
+    pub fn names(&self) -> &[String] {
+        &self.names
+    }
+
+    /// The row in force at `t`: the one with the largest time ≤ t (within
+    /// the slack); the first row before it (never used: [`super::simulate`]
+    /// checks that the first row is at or before the start time).
+    fn row_at(&self, t: f64) -> &[Value] {
+        let slack = TIME_SLACK * t.abs().max(1.0);
+        let n = self.times.partition_point(|&ti| ti <= t + slack);
+        &self.rows[n.saturating_sub(1)]
+    }
+
+    /// Sets the inputs in force at `t`.
+    pub(super) fn apply(&self, instance: &mut Instance, t: f64) -> Result<(), FmiError> {
+        let row = self.row_at(t);
+        let (mut rv, mut rx) = (Vec::new(), Vec::new());
+        let (mut iv, mut ix) = (Vec::new(), Vec::new());
+        let (mut bv, mut bx) = (Vec::new(), Vec::new());
+        for (&vr, value) in self.vrs.iter().zip(row) {
+            match value {
+                Value::Real(x) => {
+                    rv.push(vr);
+                    rx.push(*x);
+                }
+                Value::Integer(x) => {
+                    iv.push(vr);
+                    ix.push(*x);
+                }
+                Value::Boolean(x) => {
+                    bv.push(vr);
+                    bx.push(*x);
+                }
+                Value::String(_) => value.set(instance, vr)?,
+            }
+        }
+        if !rv.is_empty() {
+            instance.set_real(&rv, &rx)?;
+        }
+        if !iv.is_empty() {
+            instance.set_integer(&iv, &ix)?;
+        }
+        if !bv.is_empty() {
+            instance.set_boolean(&bv, &bx)?;
+        }
+        Ok(())
+    }
+}
