@@ -1,0 +1,267 @@
+//! The FMU's variables (SPEC §2), generated from the network: one table that
+//! both the C API and the modelDescription read, so value references and
+//! names cannot drift apart.
+//!
+//! Value references are the 0-based positions in the table; the
+//! modelDescription's 1-based `ModelVariables` index is `vr + 1`.
+//!
+//! Order: inputs; state outputs (per building T_F, T_S1, T_S2, T_b, T_S3,
+//! T_R, then `bypass.T`); derived outputs; the local producer lag
+//! `HP.T_lag`; the state derivatives `der(...)`; parameters; start values of
+//! the states (`..._start`).
+
+use models::{Network, ProducerMode, Segment, StateLayout};
+
+mod param;
+mod table;
+
+pub use param::{BuildingParam, Param, PipeId, PipeParam};
+
+/// FMI causality.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Causality {
+    /// Set before initialization.
+    Parameter,
+    /// Set by the importer during simulation.
+    Input,
+    /// Computed by the FMU, visible to the importer.
+    Output,
+    /// Computed by the FMU, internal (states, derivatives).
+    Local,
+}
+
+/// FMI variability.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Variability {
+    /// Fixed after initialization.
+    Fixed,
+    /// Changes continuously in time.
+    Continuous,
+}
+
+/// FMI `initial` attribute (`None`: the attribute is not written).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Initial {
+    /// No attribute (inputs).
+    None,
+    /// The start value is the initial value.
+    Exact,
+    /// Computed during initialization.
+    Calculated,
+}
+
+/// Physical unit of a variable (declared in `UnitDefinitions`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Unit {
+    /// Kelvin, displayed in degC.
+    Kelvin,
+    /// Kelvin per second (derivatives).
+    KelvinPerSecond,
+    /// kg/s.
+    KilogramPerSecond,
+    /// W.
+    Watt,
+    /// kg/m3.
+    KilogramPerCubicMetre,
+    /// J/(kg.K).
+    JoulePerKilogramKelvin,
+    /// J/K.
+    JoulePerKelvin,
+    /// W/(m2.K).
+    WattPerSquareMetreKelvin,
+    /// m.
+    Metre,
+    /// m2.
+    SquareMetre,
+    /// Pa.
+    Pascal,
+    /// s.
+    Second,
+    /// Dimensionless.
+    One,
+}
+
+impl Unit {
+    /// Every unit, in `UnitDefinitions` order.
+    pub const ALL: [Unit; 13] = [
+        Unit::Kelvin,
+        Unit::KelvinPerSecond,
+        Unit::KilogramPerSecond,
+        Unit::Watt,
+        Unit::KilogramPerCubicMetre,
+        Unit::JoulePerKilogramKelvin,
+        Unit::JoulePerKelvin,
+        Unit::WattPerSquareMetreKelvin,
+        Unit::Metre,
+        Unit::SquareMetre,
+        Unit::Pascal,
+        Unit::Second,
+        Unit::One,
+    ];
+
+    /// The unit's name in the modelDescription.
+    pub fn name(self) -> &'static str {
+        match self {
+            Unit::Kelvin => "K",
+            Unit::KelvinPerSecond => "K/s",
+            Unit::KilogramPerSecond => "kg/s",
+            Unit::Watt => "W",
+            Unit::KilogramPerCubicMetre => "kg/m3",
+            Unit::JoulePerKilogramKelvin => "J/(kg.K)",
+            Unit::JoulePerKelvin => "J/K",
+            Unit::WattPerSquareMetreKelvin => "W/(m2.K)",
+            Unit::Metre => "m",
+            Unit::SquareMetre => "m2",
+            Unit::Pascal => "Pa",
+            Unit::Second => "s",
+            Unit::One => "1",
+        }
+    }
+
+    /// SI base-unit exponents (kg, m, s, K) of the `BaseUnit` element.
+    pub fn exponents(self) -> [i32; 4] {
+        match self {
+            Unit::Kelvin => [0, 0, 0, 1],
+            Unit::KelvinPerSecond => [0, 0, -1, 1],
+            Unit::KilogramPerSecond => [1, 0, -1, 0],
+            Unit::Watt => [1, 2, -3, 0],
+            Unit::KilogramPerCubicMetre => [1, -3, 0, 0],
+            Unit::JoulePerKilogramKelvin => [0, 2, -2, -1],
+            Unit::JoulePerKelvin => [1, 2, -2, -1],
+            Unit::WattPerSquareMetreKelvin => [1, 0, -3, -1],
+            Unit::Metre => [0, 1, 0, 0],
+            Unit::SquareMetre => [0, 2, 0, 0],
+            Unit::Pascal => [1, -1, -2, 0],
+            Unit::Second => [0, 0, 1, 0],
+            Unit::One => [0, 0, 0, 0],
+        }
+    }
+}
+
+/// An input of the plant.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum InputSlot {
+    /// `T_amb`.
+    AmbientTemp,
+    /// `HP.T_supply_set`.
+    SupplyTempSet,
+    /// `HP.m_flow_set`.
+    ProducerFlowSet,
+    /// `<b>.m_flow_set` of building `i`.
+    FlowRequest(usize),
+}
+
+/// A derived output (SPEC §1.6).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Derived {
+    /// `<b>.m_F`.
+    SupplyFlow(usize),
+    /// `<b>.m_U`.
+    UserFlow(usize),
+    /// `<b>.m_R`.
+    ReturnFlow(usize),
+    /// `<b>.Q_b`.
+    BuildingHeat(usize),
+    /// `bypass.m_flow`.
+    BypassFlow,
+    /// `HP.T_supply`.
+    SupplyTemp,
+    /// `HP.m_flow`.
+    ProducerFlow,
+    /// `HP.T_return`.
+    ReturnTemp,
+    /// `HP.Q`.
+    ProducerHeat,
+}
+
+/// What a variable stands for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Kind {
+    /// An input.
+    Input(InputSlot),
+    /// State `i` of the state vector (an output or the local lag).
+    State(usize),
+    /// The time derivative of state `i`.
+    Derivative(usize),
+    /// A derived output.
+    Derived(Derived),
+    /// A physical parameter (Real).
+    Param(Param),
+    /// The producer mode (Enumeration `ProducerMode`: 1 setpoint, 2 reactive).
+    Mode,
+    /// The initial value of state `i`.
+    Start(usize),
+}
+
+/// One variable of the FMU.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Variable {
+    /// Structured name.
+    pub name: String,
+    /// Value reference.
+    pub vr: u32,
+    /// One-line description.
+    pub description: String,
+    /// FMI causality.
+    pub causality: Causality,
+    /// FMI variability.
+    pub variability: Variability,
+    /// FMI initial.
+    pub initial: Initial,
+    /// Unit (`None` for the Enumeration).
+    pub unit: Option<Unit>,
+    /// Start value written in the modelDescription, if any.
+    pub start: Option<f64>,
+    /// What the variable stands for.
+    pub kind: Kind,
+}
+
+/// Enumeration value of [`ProducerMode::Setpoint`].
+pub const MODE_SETPOINT: i32 = 1;
+/// Enumeration value of [`ProducerMode::Reactive`].
+pub const MODE_REACTIVE: i32 = 2;
+
+/// The Enumeration value of a producer mode.
+pub fn mode_value(mode: ProducerMode) -> i32 {
+    match mode {
+        ProducerMode::Setpoint => MODE_SETPOINT,
+        ProducerMode::Reactive => MODE_REACTIVE,
+    }
+}
+
+/// The producer mode of an Enumeration value.
+pub fn mode_from_value(value: i32) -> Option<ProducerMode> {
+    match value {
+        MODE_SETPOINT => Some(ProducerMode::Setpoint),
+        MODE_REACTIVE => Some(ProducerMode::Reactive),
+        _ => None,
+    }
+}
+
+/// Default initial temperatures when the importer sets none: pipes 50 °C,
+/// buildings 16 °C (the benchmark's, SPEC §5), the producer lag at T_nom.
+pub const DEFAULT_PIPE_START_K: f64 = 323.15;
+/// See [`DEFAULT_PIPE_START_K`].
+pub const DEFAULT_BUILDING_START_K: f64 = 289.15;
+
+/// Default input values (start values of the inputs).
+pub const DEFAULT_AMBIENT_K: f64 = 268.15;
+/// See [`DEFAULT_AMBIENT_K`].
+pub const DEFAULT_SUPPLY_SET_K: f64 = 323.15;
+
+/// The name of state `i` (`A.T_F`, `bypass.T`, `HP.T_lag`).
+pub fn state_name(network: &Network, layout: StateLayout, i: usize) -> String {
+    if i == layout.bypass() {
+        "bypass.T".to_owned()
+    } else if i == layout.producer_lag() {
+        "HP.T_lag".to_owned()
+    } else {
+        let seg = Segment::ALL[i % 6];
+        format!("{}.T_{}", network.buildings[i / 6].name, seg.label())
+    }
+}
+
+/// Builds the variable table of a network.
+pub fn variables(network: &Network) -> Vec<Variable> {
+    table::build(network)
+}
