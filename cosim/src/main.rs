@@ -95,7 +95,9 @@ enum Command {
         /// by name; each row holds until the next row's time.
         #[arg(long)]
         input: Option<PathBuf>,
-        /// A start value, applied before initialization (repeatable).
+        /// A start value, applied before initialization (repeatable); an
+        /// Enumeration takes an item's name or its value
+        /// (`HP.mode=reactive`).
         #[arg(long = "start", value_name = "NAME=VALUE")]
         start: Vec<cosim::simulate::StartValue>,
         /// Output CSV (default `<FMU stem>_out.csv`).

@@ -61,10 +61,9 @@ fn no_units_anywhere_and_no_optional_elements() {
     assert!(md.inputs().is_empty());
 }
 
-#[test]
-fn enumerations_with_items_and_declared_units() {
-    let md = parse(
-        r#"<?xml version="1.0" encoding="UTF-8"?>
+/// Units, declared types and an enumeration whose item values are not
+/// their positions.
+const ENUMERATIONS_XML: &str = r#"<?xml version="1.0" encoding="UTF-8"?>
 <fmiModelDescription fmiVersion="2.0" modelName="m" guid="g">
   <UnitDefinitions>
     <Unit name="K"><BaseUnit K="1"/><DisplayUnit name="degC" offset="-273.15"/></Unit>
@@ -93,8 +92,11 @@ fn enumerations_with_items_and_declared_units() {
     <ScalarVariable name="on" valueReference="3" causality="input"><Boolean start="true"/></ScalarVariable>
     <ScalarVariable name="label" valueReference="4" causality="parameter" variability="tunable"><String start="a &amp; b"/></ScalarVariable>
   </ModelVariables>
-</fmiModelDescription>"#,
-    );
+</fmiModelDescription>"#;
+
+#[test]
+fn enumerations_with_items_and_declared_units() {
+    let md = parse(ENUMERATIONS_XML);
     let SimpleTypeKind::Enumeration { items, .. } = &md.simple_type("Mode").expect("Mode").kind
     else {
         panic!("Mode is an enumeration");
@@ -142,6 +144,35 @@ fn enumerations_with_items_and_declared_units() {
     assert_eq!(md.units[0].display_units[0].offset, -273.15);
     let inputs: Vec<&str> = md.inputs().iter().map(|v| v.name.as_str()).collect();
     assert_eq!(inputs, ["T_own", "on"]);
+}
+
+#[test]
+fn an_enumeration_item_is_set_by_its_value_not_its_position() {
+    let md = parse(ENUMERATIONS_XML);
+    let value = |item| md.enumeration_value("mode", item).ok();
+    assert_eq!(
+        [value("off"), value("heating"), value("cooling")],
+        [Some(0), Some(1), Some(-1)]
+    );
+    let e = md
+        .enumeration_value("mode", "Heating")
+        .expect_err("item names are case-sensitive");
+    assert!(matches!(&e, FmiError::UnknownItem(u) if u.item == "Heating"));
+    assert_eq!(
+        e.to_string(),
+        "the enumeration Mode of mode has no item \"Heating\"; its items are off (0), heating (1), cooling (-1)"
+    );
+    assert!(matches!(
+        md.enumeration_value("T", "off"),
+        Err(FmiError::NotEnumeration {
+            type_name: "Real",
+            ..
+        })
+    ));
+    assert!(matches!(
+        md.enumeration_value("nope", "off"),
+        Err(FmiError::UnknownVariable { ref name }) if name == "nope"
+    ));
 }
 
 #[test]
@@ -297,9 +328,13 @@ fn the_plant_fmu_runs_through_the_importer_and_outlives_its_fmu_value() {
 
     let t_amb = md.variable("T_amb").expect("T_amb").value_reference;
     let mode = md.variable("HP.mode").expect("HP.mode").value_reference;
+    let setpoint = md
+        .enumeration_value("HP.mode", "setpoint")
+        .expect("HP.mode has the item setpoint");
     for inst in [&mut a, &mut b] {
         inst.setup_experiment(0.0, Some(3600.0)).expect("setup");
-        inst.set_integer(&[mode], &[1]).expect("HP.mode = setpoint");
+        inst.set_integer(&[mode], &[setpoint])
+            .expect("HP.mode = setpoint");
         inst.enter_initialization_mode().expect("enter");
         inst.exit_initialization_mode().expect("exit");
     }
@@ -321,7 +356,7 @@ fn the_plant_fmu_runs_through_the_importer_and_outlives_its_fmu_value() {
     let mut mode_value = [0];
     a.get_integer(&[mode], &mut mode_value)
         .expect("read HP.mode");
-    assert_eq!(mode_value, [1]);
+    assert_eq!(mode_value, [setpoint]);
     a.terminate().expect("terminate");
     drop(a);
     assert!(unpacked.is_dir(), "b still holds the unpacked FMU");

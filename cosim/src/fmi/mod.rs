@@ -188,6 +188,20 @@ pub enum FmiError {
         /// The name asked for.
         name: String,
     },
+    /// A variable set by an item name is not an Enumeration.
+    #[error("the variable {name:?} is of type {type_name}, not an Enumeration")]
+    NotEnumeration {
+        /// The variable's name.
+        name: String,
+        /// Its FMI type.
+        type_name: &'static str,
+    },
+    /// An Enumeration has no item of the name asked for.
+    #[error(
+        "the enumeration {} of {} has no item {:?}; its items are {}",
+        .0.declared_type, .0.variable, .0.item, item_list(&.0.items)
+    )]
+    UnknownItem(Box<UnknownItem>),
     /// Value references and values of different lengths.
     #[error("{function}: {value_references} value references but {values} values")]
     Length {
@@ -206,6 +220,31 @@ pub enum FmiError {
         /// The string.
         value: String,
     },
+}
+
+/// What [`FmiError::UnknownItem`] reports.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct UnknownItem {
+    /// The variable's name.
+    pub variable: String,
+    /// Its declared type.
+    pub declared_type: String,
+    /// The item name asked for.
+    pub item: String,
+    /// The type's items: (name, value).
+    pub items: Vec<(String, i32)>,
+}
+
+/// `a (1), b (2)`, or `none`.
+fn item_list(items: &[(String, i32)]) -> String {
+    if items.is_empty() {
+        return "none".to_owned();
+    }
+    items
+        .iter()
+        .map(|(name, value)| format!("{name} ({value})"))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 fn log_lines(log: &[String]) -> String {

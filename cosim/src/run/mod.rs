@@ -462,8 +462,8 @@ fn initialize(
     record: &mut Record,
     progress: &Progress,
 ) -> Result<(), Failure> {
-    let mode = plant_fmu::variables::mode_value(scenario.producer.mode);
-    let result = instance.set_integer(&[wiring.mode], &[mode]);
+    let (mode_vr, mode) = wiring.mode;
+    let result = instance.set_integer(&[mode_vr], &[mode]);
     collect_warnings(instance, 0.0, record, progress);
     fmi(|| format!("cannot set HP.mode = {mode}"), result)?;
 

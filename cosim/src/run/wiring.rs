@@ -3,6 +3,7 @@
 
 use super::record::Picks;
 use super::*;
+use crate::scenario::producer_mode_name;
 
 /// Value references and positions the loop needs, looked up by name once.
 #[derive(Debug)]
@@ -20,7 +21,10 @@ pub(super) struct Wiring {
     /// The inputs set every step: (name, value reference), in the order
     /// `T_amb`, `HP.T_supply_set`, `HP.m_flow_set`, `<b>.m_flow_set`.
     pub(super) inputs: Vec<(String, u32)>,
-    pub(super) mode: u32,
+    /// `HP.mode`'s value reference and the value of the scenario's mode:
+    /// the item named as the scenario names the mode, numbered as the
+    /// loaded FMU's modelDescription numbers it.
+    pub(super) mode: (u32, i32),
     /// `<state>_start` parameters and their values [K].
     pub(super) starts: Vec<(u32, f64)>,
 }
@@ -128,7 +132,18 @@ impl Wiring {
             user_flows,
             picks,
             inputs,
-            mode: variable("HP.mode", Causality::Parameter, "parameter")?,
+            mode: (
+                variable("HP.mode", Causality::Parameter, "parameter")?,
+                fmi(
+                    || {
+                        format!(
+                            "cannot set the producer mode of the FMU {}",
+                            fmu_path.display()
+                        )
+                    },
+                    md.enumeration_value("HP.mode", &producer_mode_name(scenario.producer.mode)),
+                )?,
+            ),
             starts,
             outputs,
         })

@@ -468,8 +468,9 @@ impl Scenario {
     }
 }
 
-/// The name of a producer mode as a scenario writes it.
-fn producer_mode_name(mode: ProducerMode) -> String {
+/// The name of a producer mode as a scenario writes it (and as the plant
+/// FMU names the items of `HP.mode`).
+pub(crate) fn producer_mode_name(mode: ProducerMode) -> String {
     serde_json::to_value(mode)
         .ok()
         .and_then(|v| v.as_str().map(str::to_owned))

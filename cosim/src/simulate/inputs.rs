@@ -4,9 +4,7 @@
 use std::path::Path;
 
 use super::{SimulateError, StartValue, TIME_SLACK};
-use crate::fmi::{
-    Causality, FmiError, Instance, ModelDescription, ScalarVariable, SimpleTypeKind, VariableType,
-};
+use crate::fmi::{Causality, FmiError, Instance, ModelDescription, ScalarVariable, VariableType};
 
 /// A typed value for one variable.
 #[derive(Debug, Clone, PartialEq)]
@@ -50,30 +48,13 @@ fn parse_value(md: &ModelDescription, var: &ScalarVariable, text: &str) -> Resul
             )),
         },
         VariableType::String { .. } => Ok(Value::String(text.to_owned())),
-        VariableType::Enumeration { declared_type, .. } => {
-            let items = match md.simple_type(declared_type).map(|t| &t.kind) {
-                Some(SimpleTypeKind::Enumeration { items, .. }) => items.as_slice(),
-                _ => &[],
-            };
-            if let Ok(v) = text.parse() {
-                return Ok(Value::Integer(v));
-            }
-            items
-                .iter()
-                .find(|i| i.name == text)
-                .map(|i| Value::Integer(i.value))
-                .ok_or_else(|| {
-                    let names: Vec<String> = items
-                        .iter()
-                        .map(|i| format!("{} ({})", i.name, i.value))
-                        .collect();
-                    format!(
-                        "expected an item of the enumeration {declared_type} of {}: {}",
-                        var.name,
-                        names.join(", ")
-                    )
-                })
-        }
+        VariableType::Enumeration { .. } => match text.parse() {
+            Ok(v) => Ok(Value::Integer(v)),
+            Err(_) => md
+                .enumeration_value(&var.name, text)
+                .map(Value::Integer)
+                .map_err(|e| e.to_string()),
+        },
     }
 }
 

@@ -13,7 +13,7 @@
 use std::path::Path;
 
 use super::xml;
-use super::FmiError;
+use super::{FmiError, UnknownItem};
 
 mod parse;
 
@@ -419,6 +419,42 @@ impl ModelDescription {
     /// The simple type called `name`.
     pub fn simple_type(&self, name: &str) -> Option<&SimpleType> {
         self.types.iter().find(|t| t.name == name)
+    }
+
+    /// The value of the item called `item` of the Enumeration variable
+    /// `variable`: the `value` attribute of the `<Item>` in the variable's
+    /// declared type (FMI 2.0.4 §2.2.3: unique within the type; in FMI 2.0
+    /// it is not the item's position, as it was in FMI 1.0). An importer
+    /// sets an enumeration by this value, so it must read it from the FMU
+    /// it loaded: another FMU may number the same items differently.
+    pub fn enumeration_value(&self, variable: &str, item: &str) -> Result<i32, FmiError> {
+        let var = self
+            .variable(variable)
+            .ok_or_else(|| FmiError::UnknownVariable {
+                name: variable.to_owned(),
+            })?;
+        let VariableType::Enumeration { declared_type, .. } = &var.value else {
+            return Err(FmiError::NotEnumeration {
+                name: var.name.clone(),
+                type_name: var.value.type_name(),
+            });
+        };
+        let items = match self.simple_type(declared_type).map(|t| &t.kind) {
+            Some(SimpleTypeKind::Enumeration { items, .. }) => items.as_slice(),
+            _ => &[],
+        };
+        items
+            .iter()
+            .find(|i| i.name == item)
+            .map(|i| i.value)
+            .ok_or_else(|| {
+                FmiError::UnknownItem(Box::new(UnknownItem {
+                    variable: var.name.clone(),
+                    declared_type: declared_type.clone(),
+                    item: item.to_owned(),
+                    items: items.iter().map(|i| (i.name.clone(), i.value)).collect(),
+                }))
+            })
     }
 
     fn with_causality(&self, causality: Causality) -> Vec<&ScalarVariable> {
