@@ -32,7 +32,7 @@ enum Command {
     /// Model Exchange).
     Fmu {
         /// The network file (JSON), relative to the current directory.
-        #[arg(long, default_value = cosim::DEFAULT_NETWORK)]
+        #[arg(long, default_value = fmu_pack::DEFAULT_NETWORK)]
         network: PathBuf,
         /// The FMU to write, e.g. `out/dhn_plant.fmu`.
         #[arg(long)]
@@ -113,7 +113,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             out,
             library,
         } => {
-            let packed = cosim::write_fmu(&network, &out, library.as_deref())
+            let packed = fmu_pack::write_fmu(&network, &out, library.as_deref())
                 .with_context(|| format!("cannot pack the FMU {}", out.display()))?;
             println!(
                 "wrote {} (network {}, library {}, GUID {})",

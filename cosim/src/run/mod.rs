@@ -33,7 +33,7 @@ use crate::output::{
     TimingSummary,
 };
 use crate::scenario::{BuiltController, Scenario, ScenarioError};
-use crate::PackageError;
+use fmu_pack::PackageError;
 
 mod record;
 mod wiring;
@@ -267,10 +267,8 @@ fn plant_fmu(
         return Ok((fmu.clone(), None));
     }
     let dir = tempfile::tempdir().map_err(Failure::TempDir)?;
-    let path = dir
-        .path()
-        .join(format!("{}.fmu", plant_fmu::MODEL_IDENTIFIER));
-    crate::write_fmu(&scenario.network_path, &path, None)?;
+    let path = dir.path().join(fmu_pack::fmu_file_name());
+    fmu_pack::write_fmu(&scenario.network_path, &path, None)?;
     Ok((path, Some(dir)))
 }
 

@@ -32,7 +32,7 @@ pub fn plant_library() -> PathBuf {
 pub fn dhn(args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_dhn"))
         .args(args)
-        .env(cosim::PLANT_LIBRARY_ENV, plant_library())
+        .env(fmu_pack::PLANT_LIBRARY_ENV, plant_library())
         .output()
         .expect("dhn runs")
 }

@@ -1,4 +1,4 @@
-//! Building FMUs for the importer tests: the plant packed by `cosim`, and
+//! Building FMUs for the importer tests: the plant packed by `fmu-pack`, and
 //! small C FMUs compiled with the system C compiler (`cc`).
 
 #![allow(dead_code)]
@@ -23,7 +23,7 @@ pub fn plant_library() -> PathBuf {
         .parent()
         .and_then(Path::parent)
         .expect("tests run from target/<profile>/deps");
-    let library = profile_dir.join(cosim::PLANT_LIBRARY_FILE);
+    let library = profile_dir.join(fmu_pack::PLANT_LIBRARY_FILE);
     assert!(
         library.is_file(),
         "{} not found: cargo builds the plant-fmu cdylib only with the workspace; run \
@@ -36,7 +36,8 @@ pub fn plant_library() -> PathBuf {
 /// Packs the benchmark plant into `dir/dhn_plant.fmu`.
 pub fn plant_fmu(dir: &Path) -> PathBuf {
     let fmu = dir.join("dhn_plant.fmu");
-    cosim::write_fmu(&benchmark_network(), &fmu, Some(&plant_library())).expect("packs the plant");
+    fmu_pack::write_fmu(&benchmark_network(), &fmu, Some(&plant_library()))
+        .expect("packs the plant");
     fmu
 }
 

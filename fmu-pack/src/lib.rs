@@ -1,10 +1,17 @@
 //! Packing the plant FMU (SPEC §2): the network file, the generated
-//! `modelDescription.xml` and the `plant-fmu` shared library, zipped as
-//! `<modelIdentifier>.fmu`.
+//! `modelDescription.xml` and the `plant-fmu` shared library, zipped into
+//! one `.fmu` ([`write_fmu`], `dhn fmu`; by default named
+//! [`fmu_file_name`], `<modelIdentifier>.fmu`).
 //!
 //! The archive is deterministic: fixed entry order, modification time
 //! (1980-01-01, the zip epoch), permissions and compression, so the same
 //! network and library always give the same bytes.
+//!
+//! This is the one crate that links `plant-fmu` as a library (for the
+//! modelDescription and the GUID it writes): the co-simulation master in
+//! `cosim` packs through it and otherwise reaches the plant only through
+//! the FMU it loads, as any importer would.
+#![forbid(unsafe_code)]
 
 use std::fs;
 use std::io::{self, Cursor, Write};
@@ -23,6 +30,11 @@ pub const PLANT_LIBRARY_ENV: &str = "DHN_PLANT_LIBRARY";
 
 /// File name of the `plant-fmu` cdylib as cargo builds it.
 pub const PLANT_LIBRARY_FILE: &str = "libplant_fmu.so";
+
+/// The file name of a packed FMU, `<modelIdentifier>.fmu` (`dhn_plant.fmu`).
+pub fn fmu_file_name() -> String {
+    format!("{MODEL_IDENTIFIER}.fmu")
+}
 
 /// The binaries folder of the platform inside the FMU.
 const PLATFORM_DIR: &str = "binaries/linux64";

@@ -4,7 +4,7 @@ use std::fs;
 use std::io::Read;
 use std::path::{Path, PathBuf};
 
-use cosim::{write_fmu, PackageError};
+use fmu_pack::{write_fmu, PackageError};
 
 fn benchmark_network() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("../scenarios/networks/paper-3.json")
