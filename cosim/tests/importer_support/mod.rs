@@ -41,10 +41,15 @@ pub fn plant_fmu(dir: &Path) -> PathBuf {
     fmu
 }
 
-/// Compiles C `source` into a shared library at `out`.
+/// The FMI 2.0 types of the test FMUs' C sources (`#include "fmi2_types.h"`).
+const FMI2_TYPES_H: &str = include_str!("fmi2_types.h");
+
+/// Compiles C `source` into a shared library at `out`, with
+/// `fmi2_types.h` next to it.
 pub fn compile_c(source: &str, out: &Path) {
     let dir = out.parent().expect("a parent directory");
     fs::create_dir_all(dir).expect("create the output directory");
+    fs::write(dir.join("fmi2_types.h"), FMI2_TYPES_H).expect("write the FMI 2.0 types");
     let c_file = out.with_extension("c");
     fs::write(&c_file, source).expect("write the C source");
     let status = Command::new("cc")

@@ -9,18 +9,9 @@
  * 2 steps (Integer output), 3 fail_at (Integer parameter, 0: never),
  * 4 positive (Boolean output: x > 0).
  */
-#include <stddef.h>
 #include <string.h>
 
-typedef void *fmi2Component;
-typedef int fmi2Status;
-typedef struct {
-    void (*logger)(void *, const char *, int, const char *, const char *, ...);
-    void *(*allocate)(size_t, size_t);
-    void (*free)(void *);
-    void *step_finished;
-    void *env;
-} callbacks_t;
+#include "fmi2_types.h"
 
 typedef struct {
     callbacks_t cb;
