@@ -6,6 +6,9 @@
 //! Each measured iteration continues from the previous one's plans and
 //! multipliers (near the step's converged point), so it is the cost of a
 //! late ADMM iteration; early iterations of a step take more SQP steps.
+// A benchmark binary has no API; `criterion_group!` defines an undocumented
+// `pub fn benches` that no doc comment can reach.
+#![allow(missing_docs)]
 
 use controller::{Controller, Dmpc, DmpcTuning, Measurement, Profile};
 use criterion::{criterion_group, criterion_main, Criterion};

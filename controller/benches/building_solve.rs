@@ -1,5 +1,8 @@
 //! One warm-started DecMPC building solve (SPEC §3.2), the paper's
 //! building A in the scarcity scenario after one step.
+// A benchmark binary has no API; `criterion_group!` defines an undocumented
+// `pub fn benches` that no doc comment can reach.
+#![allow(missing_docs)]
 
 use controller::nmpc::Sqp;
 use controller::{BuildingInstance, DecMpcTuning};

@@ -1,5 +1,8 @@
 //! One 900 s exact step of the three-building benchmark plant, with the
 //! propagator recomputed (inputs changed) and reused (inputs unchanged).
+// A benchmark binary has no API; `criterion_group!` defines an undocumented
+// `pub fn benches` that no doc comment can reach.
+#![allow(missing_docs)]
 
 use criterion::{criterion_group, criterion_main, Criterion};
 use models::{Inputs, Network, Plant, ProducerMode, Stepper};

@@ -8,9 +8,15 @@
 //!   Co-Simulation, as thin shims over [`Instance`] (see [`ffi`] for the C
 //!   types); they never let a panic through and log through the
 //!   importer's logger only.
-#![allow(unsafe_code)]
+//!
+//! `unsafe` is denied but where the C boundary needs it: the export shims
+//! (`exports`), the call of the importer's logger and the `dladdr` lookup
+//! of the library's own path, each allowed where it stands.
+#![deny(unsafe_code)]
 
 mod error;
+// The `#[no_mangle] extern "C"` shims: raw pointers from the importer.
+#[allow(unsafe_code)]
 mod exports;
 pub mod ffi;
 mod guid;

@@ -71,6 +71,7 @@ impl Logger {
     /// Logs a message with the category of its status. Warnings and worse
     /// always go out; `Ok` messages only with debug logging enabled for
     /// `logEvents`.
+    #[allow(unsafe_code)] // calls the importer's C logger
     pub(crate) fn log(&self, status: Status, message: &str) {
         let category: &CStr = match status {
             Status::Ok => c"logEvents",

@@ -99,6 +99,7 @@ fn read_from(dir: &Path) -> Result<Resources, String> {
 
 /// The file this code was loaded from (the FMU's shared library, or the
 /// executable it is linked into).
+#[allow(unsafe_code)] // dladdr, from C
 fn library_path() -> Option<PathBuf> {
     let probe: fn() -> Option<PathBuf> = library_path;
     // SAFETY: `Dl_info` is a plain C struct of pointers and integers, for
