@@ -17,6 +17,7 @@ use models::thermal::Inflow;
 use models::{Building, BuildingCoefficients, BuildingFlows, SegmentTemps, Water};
 use serde::{Deserialize, Serialize};
 
+use crate::error::{all_finite, at_least, positive, ControllerError};
 use crate::nmpc::{Discretization, Dynamics, Horizon, Sqp, SqpResult, SqpSettings, Termination};
 
 /// Tuning of the DecMPC building problem (paper Table IV).
@@ -51,21 +52,17 @@ impl Default for DecMpcTuning {
 }
 
 impl DecMpcTuning {
-    /// Checks the tuning.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the tuning; errors name the field (`sqp.tolerance`, …).
+    pub fn validate(&self) -> Result<(), ControllerError> {
         for (name, v) in [
             ("comfort_weight", self.comfort_weight),
             ("loss_weight", self.loss_weight),
             ("flow_weight", self.flow_weight),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!("{name} = {v}: expected a finite number >= 0"));
-            }
+            at_least(name, v, 0.0)?;
         }
-        if self.horizon_steps == 0 {
-            return Err("horizon_steps = 0: expected at least 1".to_owned());
-        }
-        self.sqp.validate()
+        check_horizon_steps(self.horizon_steps)?;
+        self.sqp.validate().map_err(|e| e.within("sqp"))
     }
 }
 
@@ -158,26 +155,28 @@ pub struct BuildingSolution {
 }
 
 impl BuildingInstance {
-    fn model_and_horizon(&self) -> Result<(BuildingModel, Horizon, f64), String> {
-        self.tuning.validate()?;
+    fn model_and_horizon(&self) -> Result<(BuildingModel, Horizon, f64), ControllerError> {
+        self.tuning.validate().map_err(|e| e.within("tuning"))?;
         let k = self.tuning.horizon_steps;
-        if self.ambient_k.len() != k + 1 || self.setpoint_k.len() != k {
-            return Err(format!(
-                "instance: {} ambient and {} set-point values for a horizon of {k} (expected {} and {k})",
+        if self.ambient_k.len() != k + 1 {
+            return Err(ControllerError::size(
+                "ambient_k values",
                 self.ambient_k.len(),
-                self.setpoint_k.len(),
-                k + 1
+                k + 1,
             ));
         }
-        let values = self
-            .measured_k
-            .iter()
-            .chain(&self.ambient_k)
-            .chain(&self.setpoint_k)
-            .chain([&self.supply_temp_k, &self.sample_time_s]);
-        if let Some(bad) = values.clone().find(|v| !v.is_finite()) {
-            return Err(format!("instance: value {bad}: expected finite numbers"));
+        if self.setpoint_k.len() != k {
+            return Err(ControllerError::size(
+                "setpoint_k values",
+                self.setpoint_k.len(),
+                k,
+            ));
         }
+        all_finite("measured_k", &self.measured_k)?;
+        all_finite("ambient_k", &self.ambient_k)?;
+        all_finite("setpoint_k", &self.setpoint_k)?;
+        all_finite("supply_temp_k", &[self.supply_temp_k])?;
+        positive("sample_time_s", self.sample_time_s)?;
         let coefficients = BuildingCoefficients::new(&self.water, &self.building);
         let max_flow = max_user_flow_kg_s(&self.water, &self.building);
         let model = BuildingModel {
@@ -230,15 +229,18 @@ impl BuildingInstance {
     }
 
     /// Solves the instance with a fresh or a kept SQP solver.
-    pub fn solve(&self, sqp: &mut Sqp) -> Result<BuildingSolution, String> {
+    pub fn solve(&self, sqp: &mut Sqp) -> Result<BuildingSolution, ControllerError> {
         let (model, horizon, max_flow) = self.model_and_horizon()?;
         let guess = match &self.initial_guess {
-            Some(z) if z.len() == horizon.variable_count() => z.clone(),
+            Some(z) if z.len() == horizon.variable_count() => {
+                all_finite("initial_guess", z)?;
+                z.clone()
+            }
             Some(z) => {
-                return Err(format!(
-                    "instance: initial guess of {} values, expected {}",
+                return Err(ControllerError::size(
+                    "initial_guess values",
                     z.len(),
-                    horizon.variable_count()
+                    horizon.variable_count(),
                 ))
             }
             None => self.cold_start(),
@@ -255,14 +257,29 @@ impl BuildingInstance {
     }
 }
 
-/// The SQP status as a number for diagnostics columns: 0 converged,
-/// 1 iteration limit, 2 line search failed, 3 QP failed.
+/// The SQP status as a number for diagnostics columns
+/// ([`Termination::code`]).
 pub fn termination_code(t: &Termination) -> f64 {
-    match t {
-        Termination::Converged => 0.0,
-        Termination::MaxIterations => 1.0,
-        Termination::LineSearchFailed => 2.0,
-        Termination::QpFailed(_) => 3.0,
+    t.code()
+}
+
+/// The longest horizon a tuning may ask for [steps]: 96 steps are a day at
+/// the paper's 15 minutes, 200 are two days. The condensed QP is dense in
+/// its K · (states + inputs) variables, so its memory grows with K²: at
+/// 200 steps a DMPC building problem needs about 0.2 GB, at 10 000 it would
+/// need hundreds.
+pub const MAX_HORIZON_STEPS: usize = 200;
+
+/// Checks a tuning's horizon length.
+pub(crate) fn check_horizon_steps(steps: usize) -> Result<(), ControllerError> {
+    if (1..=MAX_HORIZON_STEPS).contains(&steps) {
+        Ok(())
+    } else {
+        Err(ControllerError::invalid(
+            "horizon_steps",
+            steps,
+            format!("an integer from 1 to {MAX_HORIZON_STEPS}"),
+        ))
     }
 }
 
@@ -350,8 +367,8 @@ mod tests {
             z.extend(&flows);
             let lin = linearize(&horizon, &model, &z, None);
             let mut dense = vec![vec![0.0; z.len()]; lin.residual.len()];
-            for ((r, c), v) in lin.pattern.iter().zip(&lin.values) {
-                dense[*r][*c] += v;
+            for ((r, c), v) in lin.jacobian_entries(&horizon) {
+                dense[r][c] += v;
             }
             for j in 0..z.len() {
                 let h = 1e-4;

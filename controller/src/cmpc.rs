@@ -17,13 +17,15 @@
 //! solve started from it.
 
 use models::Network;
+use serde::{Deserialize, Serialize};
 
 use crate::building::termination_code;
 use crate::dmpc::{
-    cold_starts, first_moves, local_data, BuildingProblem, DmpcTuning, LocalData, LocalModel, Side,
-    Snapshot,
+    check_network_controller, cold_starts, first_moves, local_data, BuildingProblem, DmpcTuning,
+    LocalData, LocalModel, Side, Snapshot, M_U,
 };
-use crate::nmpc::{Dynamics, Horizon, LinearRow, Sqp, SqpResult, SqpSettings, Termination};
+use crate::error::positive;
+use crate::nmpc::{Block, Dynamics, Horizon, LinearRow, Sqp, SqpResult, SqpSettings, Termination};
 use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
 /// The buildings' models side by side.
@@ -52,6 +54,23 @@ impl Dynamics for NetworkModel {
             m.rate(k, &x[xo..xo + nx], &u[uo..uo + nu], &mut dx[xo..xo + nx]);
         }
     }
+
+    /// One block per building: its states and its inputs (its own copies
+    /// of the coupled quantities).
+    fn blocks(&self) -> Vec<Block> {
+        self.models
+            .iter()
+            .enumerate()
+            .map(|(i, m)| Block {
+                states: self.x_offsets[i]..self.x_offsets[i] + m.state_count(),
+                inputs: self.u_offsets[i]..self.u_offsets[i] + m.input_count(),
+            })
+            .collect()
+    }
+
+    fn block_rate(&self, k: usize, block: usize, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        self.models[block].rate(k, x, u, dx);
+    }
 }
 
 /// The centralized NLP of a network.
@@ -71,6 +90,8 @@ pub struct CmpcSolution {
     pub sqp: SqpResult,
     /// The plan split into the buildings' plans.
     pub plans: Vec<Vec<f64>>,
+    /// Every building's planned user flow ṁ_U over the horizon [kg/s].
+    pub user_flows_kg_s: Vec<Vec<f64>>,
 }
 
 /// A DMPC plan against CMPC started from it.
@@ -102,9 +123,14 @@ fn equality_violation(h: &Horizon, z: &[f64]) -> f64 {
 impl CentralizedProblem {
     /// The centralized problem of `network` with `tuning` (its ADMM part
     /// unused).
-    pub fn new(network: &Network, sample_time_s: f64, tuning: DmpcTuning) -> Result<Self, String> {
+    pub fn new(
+        network: &Network,
+        sample_time_s: f64,
+        tuning: DmpcTuning,
+    ) -> Result<Self, ControllerError> {
         tuning.validate()?;
-        network.validate().map_err(|e| e.to_string())?;
+        network.validate()?;
+        positive("sample_time_s", sample_time_s)?;
         let problems: Vec<BuildingProblem> = (0..network.building_count())
             .map(|i| BuildingProblem::new(network, i, sample_time_s, tuning))
             .collect();
@@ -149,12 +175,12 @@ impl CentralizedProblem {
         }
     }
 
-    fn check(&self, locals: &[LocalData]) -> Result<(), String> {
+    fn check(&self, locals: &[LocalData]) -> Result<(), ControllerError> {
         if locals.len() != self.problems.len() {
-            return Err(format!(
-                "{} local data for {} buildings",
+            return Err(ControllerError::size(
+                "local data",
                 locals.len(),
-                self.problems.len()
+                self.problems.len(),
             ));
         }
         self.problems
@@ -250,7 +276,7 @@ impl CentralizedProblem {
     /// The centralized cost (the sum of the buildings' costs, no ADMM
     /// terms) of the buildings' plans, and the largest violation of the
     /// coupling equalities.
-    pub fn cost(&self, snapshot: &Snapshot) -> Result<(f64, f64), String> {
+    pub fn cost(&self, snapshot: &Snapshot) -> Result<(f64, f64), ControllerError> {
         self.check(&snapshot.locals)?;
         let (_, h) = self.build(&snapshot.locals);
         let z = self.stack(&snapshot.plans);
@@ -264,19 +290,31 @@ impl CentralizedProblem {
         locals: &[LocalData],
         start: &[Vec<f64>],
         settings: &SqpSettings,
-    ) -> Result<CmpcSolution, String> {
+    ) -> Result<CmpcSolution, ControllerError> {
         self.check(locals)?;
         let (model, h) = self.build(locals);
         let result = sqp.solve(&h, &model, &self.stack(start), settings);
+        let plans = self.split(&result.z);
+        let user_flows_kg_s = self
+            .problems
+            .iter()
+            .zip(&plans)
+            .map(|(p, z)| (0..self.steps).map(|k| p.input_of(z, k, M_U)).collect())
+            .collect();
         Ok(CmpcSolution {
-            plans: self.split(&result.z),
+            plans,
+            user_flows_kg_s,
             sqp: result,
         })
     }
 
     /// The oracle of SPEC §3.4: the centralized cost of a DMPC plan against
     /// a CMPC solve started from it.
-    pub fn oracle(&self, snapshot: &Snapshot, settings: &SqpSettings) -> Result<OracleGap, String> {
+    pub fn oracle(
+        &self,
+        snapshot: &Snapshot,
+        settings: &SqpSettings,
+    ) -> Result<OracleGap, ControllerError> {
         let (dmpc_cost, coupling_violation) = self.cost(snapshot)?;
         let solved = self.solve(&mut Sqp::new(), &snapshot.locals, &snapshot.plans, settings)?;
         let cmpc_cost = solved.sqp.cost;
@@ -293,6 +331,42 @@ impl CentralizedProblem {
     }
 }
 
+/// One centralized problem, self-contained (what `dhn run
+/// --dump-instances` writes for CMPC and `dhn solve` replays): the network,
+/// what every building knew, the start and the tuning.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CmpcInstance {
+    /// The network.
+    pub network: Network,
+    /// Sampling time T_s [s].
+    pub sample_time_s: f64,
+    /// The tuning (its ADMM part unused).
+    pub tuning: DmpcTuning,
+    /// Every building's local data.
+    pub locals: Vec<LocalData>,
+    /// The start: every building's plan z = [x_1..x_K, u_0..u_{K−1}].
+    pub start: Vec<Vec<f64>>,
+}
+
+impl CmpcInstance {
+    /// Solves the instance with a fresh or a kept SQP solver, with the
+    /// instance's SQP settings.
+    pub fn solve(&self, sqp: &mut Sqp) -> Result<CmpcSolution, ControllerError> {
+        self.solve_with(sqp, &self.tuning.sqp)
+    }
+
+    /// Solves the instance with other SQP settings (a layout, a cap).
+    pub fn solve_with(
+        &self,
+        sqp: &mut Sqp,
+        settings: &SqpSettings,
+    ) -> Result<CmpcSolution, ControllerError> {
+        let problem = CentralizedProblem::new(&self.network, self.sample_time_s, self.tuning)?;
+        problem.solve(sqp, &self.locals, &self.start, settings)
+    }
+}
+
 /// The centralized controller.
 #[derive(Debug)]
 pub struct Cmpc {
@@ -305,6 +379,7 @@ pub struct Cmpc {
     sqp: Sqp,
     plans: Option<Vec<Vec<f64>>>,
     producer_applied: (f64, f64),
+    last_instance: Option<CmpcInstance>,
 }
 
 impl Cmpc {
@@ -317,20 +392,15 @@ impl Cmpc {
         setpoints_k: Vec<Profile>,
         tuning: DmpcTuning,
         initial_producer: (f64, f64),
-    ) -> Result<Self, String> {
+    ) -> Result<Self, ControllerError> {
+        check_network_controller(
+            &network,
+            sample_time_s,
+            &tuning,
+            &setpoints_k,
+            initial_producer,
+        )?;
         let problem = CentralizedProblem::new(&network, sample_time_s, tuning)?;
-        let n = network.building_count();
-        if setpoints_k.len() != n {
-            return Err(format!(
-                "{} set-point profiles for {n} buildings",
-                setpoints_k.len()
-            ));
-        }
-        if !(initial_producer.0.is_finite() && initial_producer.1.is_finite()) {
-            return Err(format!(
-                "initial producer set-points {initial_producer:?}: expected finite numbers"
-            ));
-        }
         Ok(Cmpc {
             network,
             problem,
@@ -341,6 +411,7 @@ impl Cmpc {
             sqp: Sqp::new(),
             plans: None,
             producer_applied: initial_producer,
+            last_instance: None,
         })
     }
 }
@@ -354,6 +425,16 @@ impl Controller for Cmpc {
         ["status", "sqp_iterations", "fallback", "plan_cost"]
             .map(str::to_owned)
             .to_vec()
+    }
+
+    fn last_problems(&self) -> Vec<(String, String)> {
+        self.last_instance
+            .iter()
+            .map(|inst| {
+                let json = serde_json::to_string(inst).unwrap_or_default();
+                ("cmpc".to_owned(), json)
+            })
+            .collect()
     }
 
     fn decide(&mut self, m: &Measurement) -> Result<Decision, ControllerError> {
@@ -385,10 +466,15 @@ impl Controller for Cmpc {
         };
         let solved = self
             .problem
-            .solve(&mut self.sqp, &locals, &previous, &self.tuning.sqp)
-            .map_err(ControllerError::Measurement)?;
-        let failed = matches!(solved.sqp.termination, Termination::QpFailed(_))
-            || solved.sqp.z.iter().any(|v| !v.is_finite());
+            .solve(&mut self.sqp, &locals, &previous, &self.tuning.sqp)?;
+        self.last_instance = Some(CmpcInstance {
+            network: self.network.clone(),
+            sample_time_s: self.sample_time_s,
+            tuning: self.tuning,
+            locals,
+            start: previous.clone(),
+        });
+        let failed = !solved.sqp.is_usable();
         let plans = if failed { previous } else { solved.plans };
         let refs: Vec<&BuildingProblem> = problems.iter().collect();
         let slices: Vec<&[f64]> = plans.iter().map(Vec::as_slice).collect();

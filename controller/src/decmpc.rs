@@ -7,6 +7,7 @@ use models::{Network, Segment, StateLayout};
 
 use crate::building::{termination_code, BuildingInstance, DecMpcTuning};
 use crate::nmpc::{Sqp, Termination};
+use crate::{check_controller_inputs, check_measurement};
 use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
 /// The decentralized controller.
@@ -36,15 +37,10 @@ impl DecMpc {
         setpoints_k: Vec<Profile>,
         tuning: DecMpcTuning,
         producer_set: (f64, f64),
-    ) -> Result<Self, String> {
+    ) -> Result<Self, ControllerError> {
         tuning.validate()?;
+        check_controller_inputs(&network, sample_time_s, &setpoints_k)?;
         let n = network.building_count();
-        if setpoints_k.len() != n {
-            return Err(format!(
-                "{} set-point profiles for {n} buildings",
-                setpoints_k.len()
-            ));
-        }
         Ok(DecMpc {
             layout: StateLayout::new(n),
             sample_time_s,
@@ -103,13 +99,7 @@ impl Controller for DecMpc {
     }
 
     fn decide(&mut self, m: &Measurement) -> Result<Decision, ControllerError> {
-        if m.temps_k.len() != self.layout.len() {
-            return Err(ControllerError::Measurement(format!(
-                "{} temperatures measured, expected {}",
-                m.temps_k.len(),
-                self.layout.len()
-            )));
-        }
+        check_measurement(m, self.layout.len())?;
         let k = self.tuning.horizon_steps;
         let t0 = m.time_s;
         let at = |j: usize| t0 + j as f64 * self.sample_time_s;
@@ -138,9 +128,7 @@ impl Controller for DecMpc {
                 tuning: self.tuning,
                 initial_guess: self.plans[i].as_deref().map(|p| self.shifted(p)),
             };
-            let solved = instance
-                .solve(&mut self.solvers[i])
-                .map_err(ControllerError::Measurement)?;
+            let solved = instance.solve(&mut self.solvers[i])?;
             let converged = solved.sqp.termination == Termination::Converged;
             // A non-converged solve never reaches the plant: the previous
             // plan's next move stands in (or, with no plan yet, no flow).

@@ -17,14 +17,18 @@ mod building;
 mod cmpc;
 mod decmpc;
 pub mod dmpc;
+mod error;
 pub mod nmpc;
 mod open_loop;
 mod profile;
 
-pub use building::{termination_code, BuildingInstance, BuildingSolution, DecMpcTuning};
-pub use cmpc::{CentralizedProblem, Cmpc, CmpcSolution, OracleGap};
+pub use building::{
+    termination_code, BuildingInstance, BuildingSolution, DecMpcTuning, MAX_HORIZON_STEPS,
+};
+pub use cmpc::{CentralizedProblem, Cmpc, CmpcInstance, CmpcSolution, OracleGap};
 pub use decmpc::DecMpc;
 pub use dmpc::{AdmmSettings, Dmpc, DmpcTuning};
+pub use error::ControllerError;
 pub use open_loop::OpenLoop;
 pub use profile::{Profile, ProfileError};
 
@@ -82,15 +86,40 @@ pub struct DecisionHealth {
     pub coordination_unconverged: bool,
 }
 
-/// Why a controller could not decide.
-#[derive(Debug, thiserror::Error)]
-pub enum ControllerError {
-    /// The measurement does not fit the controller's network.
-    #[error("measurement: {0}")]
-    Measurement(String),
-    /// A profile could not be evaluated.
-    #[error(transparent)]
-    Profile(#[from] ProfileError),
+/// Checks what every MPC is built from: a valid network, a positive
+/// sampling time and one set-point profile per building.
+pub(crate) fn check_controller_inputs(
+    network: &models::Network,
+    sample_time_s: f64,
+    setpoints_k: &[Profile],
+) -> Result<(), ControllerError> {
+    network.validate()?;
+    error::positive("sample_time_s", sample_time_s)?;
+    let n = network.building_count();
+    if setpoints_k.len() == n {
+        Ok(())
+    } else {
+        Err(ControllerError::size(
+            "set-point profiles",
+            setpoints_k.len(),
+            n,
+        ))
+    }
+}
+
+/// Checks that a measurement holds `temperatures` finite temperatures.
+pub(crate) fn check_measurement(
+    m: &Measurement,
+    temperatures: usize,
+) -> Result<(), ControllerError> {
+    if m.temps_k.len() != temperatures {
+        return Err(ControllerError::size(
+            "measurement: temperatures",
+            m.temps_k.len(),
+            temperatures,
+        ));
+    }
+    error::all_finite("measurement.temps_k", &m.temps_k)
 }
 
 /// A controller the co-simulation master can drive.

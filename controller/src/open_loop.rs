@@ -24,11 +24,11 @@ impl Controller for OpenLoop {
 
     fn decide(&mut self, measurement: &Measurement) -> Result<Decision, ControllerError> {
         if measurement.user_flows_kg_s.len() != self.flow_requests_kg_s.len() {
-            return Err(ControllerError::Measurement(format!(
-                "{} user flows measured, {} buildings scheduled",
+            return Err(ControllerError::size(
+                "measurement: user flows",
                 measurement.user_flows_kg_s.len(),
-                self.flow_requests_kg_s.len()
-            )));
+                self.flow_requests_kg_s.len(),
+            ));
         }
         let t = measurement.time_s;
         Ok(Decision {

@@ -1,11 +1,12 @@
-//! `dhn solve`: one building NMPC problem from a JSON instance (as written
-//! by `dhn run --dump-instances`), solved and reported.
+//! `dhn solve`: one NMPC problem from a JSON instance (as written by `dhn
+//! run --dump-instances`: a DecMPC building problem, or a CMPC network
+//! problem), solved and reported.
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use controller::nmpc::{Sqp, Termination};
-use controller::BuildingInstance;
+use controller::nmpc::{Sqp, SqpResult, Termination};
+use controller::{BuildingInstance, CmpcInstance};
 use serde::Serialize;
 
 /// Why an instance cannot be solved.
@@ -54,7 +55,8 @@ pub struct SolveReport {
     pub cost: f64,
     /// Dynamics violation ‖r‖∞ of the plan.
     pub violation: f64,
-    /// The planned flows u_0..u_{K−1} [kg/s].
+    /// The planned flows u_0..u_{K−1} [kg/s] (of a CMPC instance: every
+    /// building's first move).
     pub flows_kg_s: Vec<f64>,
     /// The whole plan z = [x_1..x_K, u_0..u_{K−1}].
     pub plan: Vec<f64>,
@@ -68,29 +70,65 @@ pub fn solve_instance(path: &Path) -> Result<SolveReport, SolveError> {
         path: path.to_owned(),
         source,
     })?;
-    let instance: BuildingInstance =
-        serde_json::from_str(&text).map_err(|err| SolveError::Json {
-            path: path.to_owned(),
-            line: err.line(),
-            column: err.column(),
-            message: err.to_string(),
-        })?;
+    let json_error = |err: serde_json::Error| SolveError::Json {
+        path: path.to_owned(),
+        line: err.line(),
+        column: err.column(),
+        message: err.to_string(),
+    };
+    if is_cmpc_instance(&text) {
+        let instance: CmpcInstance = serde_json::from_str(&text).map_err(json_error)?;
+        return solve_cmpc(path, &instance);
+    }
+    let instance: BuildingInstance = serde_json::from_str(&text).map_err(json_error)?;
     let clock = Instant::now();
     let solution = instance
         .solve(&mut Sqp::new())
-        .map_err(|message| SolveError::Invalid {
+        .map_err(|e| SolveError::Invalid {
             path: path.to_owned(),
-            message,
+            message: e.to_string(),
         })?;
     let solve_time_s = clock.elapsed().as_secs_f64();
-    Ok(SolveReport {
-        status: solution.sqp.termination,
-        iterations: solution.sqp.iterations,
-        qp_iterations: solution.sqp.qp_iterations,
-        cost: solution.sqp.cost,
-        violation: solution.sqp.violation,
-        flows_kg_s: solution.flows_kg_s,
-        plan: solution.sqp.z,
+    Ok(SolveReport::of(
+        solution.sqp,
+        solution.flows_kg_s,
         solve_time_s,
-    })
+    ))
+}
+
+/// Whether the instance's top-level object names a network (a CMPC
+/// instance) rather than one building.
+fn is_cmpc_instance(text: &str) -> bool {
+    serde_json::from_str::<serde_json::Map<String, serde_json::Value>>(text)
+        .is_ok_and(|o| o.contains_key("network"))
+}
+
+/// Solves a CMPC instance; the flows reported are every building's first
+/// move, the plan the stacked plan of every building.
+fn solve_cmpc(path: &Path, instance: &CmpcInstance) -> Result<SolveReport, SolveError> {
+    let clock = Instant::now();
+    let solution = instance
+        .solve(&mut Sqp::new())
+        .map_err(|e| SolveError::Invalid {
+            path: path.to_owned(),
+            message: e.to_string(),
+        })?;
+    let solve_time_s = clock.elapsed().as_secs_f64();
+    let flows_kg_s = solution.user_flows_kg_s.iter().map(|f| f[0]).collect();
+    Ok(SolveReport::of(solution.sqp, flows_kg_s, solve_time_s))
+}
+
+impl SolveReport {
+    fn of(sqp: SqpResult, flows_kg_s: Vec<f64>, solve_time_s: f64) -> Self {
+        SolveReport {
+            status: sqp.termination,
+            iterations: sqp.iterations,
+            qp_iterations: sqp.qp_iterations,
+            cost: sqp.cost,
+            violation: sqp.violation,
+            flows_kg_s,
+            plan: sqp.z,
+            solve_time_s,
+        }
+    }
 }

@@ -27,7 +27,8 @@ pub(crate) use subproblem::{BuildingProblem, ColdStart, LocalModel, M_F, M_U, T_
 use models::{Network, Segment, StateLayout};
 
 use crate::building::termination_code;
-use crate::nmpc::Termination;
+use crate::check_measurement;
+use crate::error::all_finite;
 use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
 /// What the buildings knew and planned at one decision: enough to rebuild
@@ -54,18 +55,7 @@ pub(crate) fn local_data(
 ) -> Result<Vec<LocalData>, ControllerError> {
     let n = network.building_count();
     let layout = StateLayout::new(n);
-    if m.temps_k.len() != layout.len() {
-        return Err(ControllerError::Measurement(format!(
-            "{} temperatures measured, expected {}",
-            m.temps_k.len(),
-            layout.len()
-        )));
-    }
-    if let Some(bad) = m.temps_k.iter().find(|v| !v.is_finite()) {
-        return Err(ControllerError::Measurement(format!(
-            "temperature {bad}: expected finite numbers"
-        )));
-    }
+    check_measurement(m, layout.len())?;
     let at = |j: usize| m.time_s + j as f64 * sample_time_s;
     let ambient: Vec<f64> = (0..=steps).map(|j| ambient_k.value_at(at(j))).collect();
     Ok((0..n)
@@ -87,6 +77,24 @@ pub(crate) fn local_data(
             }
         })
         .collect())
+}
+
+/// Checks what DMPC and CMPC are built from: the tuning, the network, the
+/// sampling time, one set-point profile per building and finite initial
+/// producer set-points.
+pub(crate) fn check_network_controller(
+    network: &Network,
+    sample_time_s: f64,
+    tuning: &DmpcTuning,
+    setpoints_k: &[Profile],
+    initial_producer: (f64, f64),
+) -> Result<(), ControllerError> {
+    tuning.validate()?;
+    crate::check_controller_inputs(network, sample_time_s, setpoints_k)?;
+    all_finite(
+        "initial_producer",
+        &[initial_producer.0, initial_producer.1],
+    )
 }
 
 /// The t = 0 guesses of every building (SPEC §3.3): every user 1 kg/s, no
@@ -152,24 +160,15 @@ impl Dmpc {
         setpoints_k: Vec<Profile>,
         tuning: DmpcTuning,
         initial_producer: (f64, f64),
-    ) -> Result<Self, String> {
-        tuning.validate()?;
-        network.validate().map_err(|e| e.to_string())?;
+    ) -> Result<Self, ControllerError> {
+        check_network_controller(
+            &network,
+            sample_time_s,
+            &tuning,
+            &setpoints_k,
+            initial_producer,
+        )?;
         let n = network.building_count();
-        if setpoints_k.len() != n {
-            return Err(format!(
-                "{} set-point profiles for {n} buildings",
-                setpoints_k.len()
-            ));
-        }
-        if !(sample_time_s.is_finite() && sample_time_s > 0.0) {
-            return Err(format!("sample time {sample_time_s} s: expected > 0"));
-        }
-        if !(initial_producer.0.is_finite() && initial_producer.1.is_finite()) {
-            return Err(format!(
-                "initial producer set-points {initial_producer:?}: expected finite numbers"
-            ));
-        }
         let agents = (0..n)
             .map(|i| Agent::new(BuildingProblem::new(&network, i, sample_time_s, tuning)))
             .collect();
@@ -208,11 +207,11 @@ impl Dmpc {
     /// update) on the last decision's problem, from its plans, multipliers
     /// and penalties, which it updates (for benchmarks and studies; the
     /// decision already made is unchanged).
-    pub fn extra_admm_iteration(&mut self) -> Result<AdmmReport, String> {
+    pub fn extra_admm_iteration(&mut self) -> Result<AdmmReport, ControllerError> {
         let snapshot = self
             .last_snapshot
             .as_ref()
-            .ok_or_else(|| "no decision made yet".to_owned())?;
+            .ok_or(ControllerError::NoDecision)?;
         Ok(self
             .admm
             .run_limited(&mut self.agents, &snapshot.locals, &self.tuning.sqp, 1))
@@ -263,10 +262,7 @@ impl Controller for Dmpc {
             self.producer_applied,
         )?;
         for (agent, local) in self.agents.iter().zip(&locals) {
-            agent
-                .problem
-                .check(local)
-                .map_err(ControllerError::Measurement)?;
+            agent.problem.check(local)?;
         }
         // The warm start, and what stands in if this step fails.
         let previous: Vec<Vec<f64>> = if self.started {
@@ -288,10 +284,7 @@ impl Controller for Dmpc {
             agent.plan = plan.clone();
         }
         let report = self.admm.run(&mut self.agents, &locals, &self.tuning.sqp);
-        let failed = report
-            .subproblems
-            .iter()
-            .any(|t| matches!(t, Termination::QpFailed(_)));
+        let failed = report.subproblems.iter().any(|t| !t.is_usable());
         if failed {
             for (agent, plan) in self.agents.iter_mut().zip(&previous) {
                 agent.plan = plan.clone();

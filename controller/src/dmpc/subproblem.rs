@@ -30,6 +30,7 @@ use models::{Building, BuildingCoefficients, BuildingFlows, Network, SegmentTemp
 use serde::{Deserialize, Serialize};
 
 use super::tuning::DmpcTuning;
+use crate::error::{all_finite, ControllerError};
 use crate::nmpc::{Dynamics, Horizon, LinearRow, Sqp, SqpSettings, Termination};
 
 /// State indices.
@@ -370,45 +371,39 @@ impl BuildingProblem {
     }
 
     /// Checks that `local` fits this building.
-    pub fn check(&self, local: &LocalData) -> Result<(), String> {
+    pub fn check(&self, local: &LocalData) -> Result<(), ControllerError> {
         let k = self.steps();
-        let name = &self.building.name;
-        if local.measured_k.len() != self.role.state_count() {
-            return Err(format!(
-                "building {name}: {} measured temperatures, expected {}",
+        let within = |e: ControllerError| e.within(&self.building.name);
+        let sizes = [
+            (
+                "measured temperatures",
                 local.measured_k.len(),
-                self.role.state_count()
-            ));
-        }
-        if local.ambient_k.len() != k + 1 || local.setpoint_k.len() != k {
-            return Err(format!(
-                "building {name}: {} ambient and {} set-point values, expected {} and {k}",
-                local.ambient_k.len(),
-                local.setpoint_k.len(),
-                k + 1
-            ));
+                self.role.state_count(),
+            ),
+            ("ambient values", local.ambient_k.len(), k + 1),
+            ("set-point values", local.setpoint_k.len(), k),
+        ];
+        for (what, found, expected) in sizes {
+            if found != expected {
+                return Err(within(ControllerError::size(what, found, expected)));
+            }
         }
         if self.role.first && local.producer_applied.is_none() {
-            return Err(format!(
-                "building {name}: the first building needs the applied producer set-points"
-            ));
+            return Err(within(ControllerError::invalid(
+                "producer_applied",
+                "none",
+                "the applied producer set-points (the first building plans the producer)",
+            )));
         }
         let applied = local
             .producer_applied
             .map(|(a, b)| [a, b])
             .unwrap_or([0.0; 2]);
-        let values = local
-            .measured_k
-            .iter()
-            .chain(&local.ambient_k)
-            .chain(&local.setpoint_k)
-            .chain(&applied);
-        if let Some(bad) = values.into_iter().find(|v| !v.is_finite()) {
-            return Err(format!(
-                "building {name}: value {bad}, expected finite numbers"
-            ));
-        }
-        Ok(())
+        all_finite("measured_k", &local.measured_k)
+            .and_then(|()| all_finite("ambient_k", &local.ambient_k))
+            .and_then(|()| all_finite("setpoint_k", &local.setpoint_k))
+            .and_then(|()| all_finite("producer_applied", &applied))
+            .map_err(within)
     }
 
     /// The model and the horizon NLP without ADMM terms (what CMPC sums).
@@ -712,9 +707,7 @@ impl Agent {
             }
         }
         let result = self.sqp.solve(&h, &model, &self.plan, settings);
-        let usable = !matches!(result.termination, Termination::QpFailed(_))
-            && result.z.iter().all(|v| v.is_finite());
-        if usable {
+        if result.is_usable() {
             self.plan = result.z;
         }
         AgentSolve {

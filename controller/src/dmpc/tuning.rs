@@ -3,7 +3,9 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::nmpc::{Discretization, SqpSettings};
+use crate::building::check_horizon_steps;
+use crate::error::{at_least, positive, ControllerError};
+use crate::nmpc::{Discretization, SqpSettings, MAX_SQP_ITERATIONS};
 
 /// Cost weights of a building's DMPC problem (paper Table III and the
 /// authors' code). Each loss weight is multiplied by the segment's h A.
@@ -207,49 +209,30 @@ impl AdmmSettings {
     }
 
     /// Checks the settings; names the offending field.
-    pub fn validate(&self) -> Result<(), String> {
-        let positive = |name: &str, v: f64| {
-            if v.is_finite() && v > 0.0 {
-                Ok(())
-            } else {
-                Err(format!("admm.{name} = {v}: expected a finite number > 0"))
-            }
-        };
-        let non_negative = |name: &str, v: f64| {
-            if v.is_finite() && v >= 0.0 {
-                Ok(())
-            } else {
-                Err(format!("admm.{name} = {v}: expected a finite number >= 0"))
-            }
-        };
+    pub fn validate(&self) -> Result<(), ControllerError> {
         positive("penalty_temp", self.penalty_temp)?;
         positive("penalty_flow", self.penalty_flow)?;
-        if self.subproblem_iterations == 0 {
-            return Err("admm.subproblem_iterations = 0: expected at least 1".to_owned());
-        }
-        if self.max_iterations == 0 {
-            return Err("admm.max_iterations = 0: expected at least 1".to_owned());
-        }
+        count(
+            "subproblem_iterations",
+            self.subproblem_iterations,
+            MAX_SQP_ITERATIONS,
+        )?;
+        count("max_iterations", self.max_iterations, MAX_ROUNDS)?;
         if let DualStep::Fixed { temp, flow } = self.dual_step {
             positive("dual_step.temp", temp)?;
             positive("dual_step.flow", flow)?;
         }
         if let Some(b) = self.balancing {
-            if !(b.mu.is_finite() && b.mu > 1.0) {
-                return Err(format!("admm.balancing.mu = {}: expected > 1", b.mu));
-            }
-            if !(b.tau.is_finite() && b.tau > 1.0) {
-                return Err(format!("admm.balancing.tau = {}: expected > 1", b.tau));
-            }
+            above_one("balancing.mu", b.mu, false)?;
+            above_one("balancing.tau", b.tau, false)?;
             if !(b.stall.is_finite() && b.stall > 0.0 && b.stall <= 1.0) {
-                return Err(format!(
-                    "admm.balancing.stall = {}: expected a number in (0, 1]",
-                    b.stall
+                return Err(ControllerError::invalid(
+                    "balancing.stall",
+                    b.stall,
+                    "a number in (0, 1]",
                 ));
             }
-            if !(b.cap.is_finite() && b.cap >= 1.0) {
-                return Err(format!("admm.balancing.cap = {}: expected >= 1", b.cap));
-            }
+            above_one("balancing.cap", b.cap, true)?;
         }
         match self.stopping {
             Stopping::PrimalDual {
@@ -262,10 +245,10 @@ impl AdmmSettings {
             } => {
                 positive("stopping.abs_temp_k", abs_temp_k)?;
                 positive("stopping.abs_flow_kg_s", abs_flow_kg_s)?;
-                non_negative("stopping.rel_temp", rel_temp)?;
-                non_negative("stopping.rel_flow", rel_flow)?;
+                at_least("stopping.rel_temp", rel_temp, 0.0)?;
+                at_least("stopping.rel_flow", rel_flow, 0.0)?;
                 positive("stopping.dual_abs", dual_abs)?;
-                non_negative("stopping.dual_rel", dual_rel)?;
+                at_least("stopping.dual_rel", dual_rel, 0.0)?;
             }
             Stopping::PrimalSum { temp_k, flow_kg_s } => {
                 positive("stopping.temp_k", temp_k)?;
@@ -273,6 +256,38 @@ impl AdmmSettings {
             }
         }
         Ok(())
+    }
+}
+
+/// The largest number of coordination rounds per time step a setting may
+/// ask for.
+pub const MAX_ROUNDS: usize = 10_000;
+
+/// Checks a count in 1..=max.
+pub(crate) fn count(field: &str, value: usize, max: usize) -> Result<(), ControllerError> {
+    if (1..=max).contains(&value) {
+        Ok(())
+    } else {
+        Err(ControllerError::invalid(
+            field,
+            value,
+            format!("an integer from 1 to {max}"),
+        ))
+    }
+}
+
+/// Checks v > 1 (or ≥ 1 when `inclusive`), finite.
+fn above_one(field: &str, v: f64, inclusive: bool) -> Result<(), ControllerError> {
+    let ok = v.is_finite() && if inclusive { v >= 1.0 } else { v > 1.0 };
+    if ok {
+        Ok(())
+    } else {
+        let bound = if inclusive { ">= 1" } else { "> 1" };
+        Err(ControllerError::invalid(
+            field,
+            v,
+            format!("a finite number {bound}"),
+        ))
     }
 }
 
@@ -309,8 +324,9 @@ impl Default for DmpcTuning {
 }
 
 impl DmpcTuning {
-    /// Checks the tuning; names the offending field.
-    pub fn validate(&self) -> Result<(), String> {
+    /// Checks the tuning; names the offending field (`weights.comfort`,
+    /// `sqp.tolerance`, `admm.max_iterations`, …).
+    pub fn validate(&self) -> Result<(), ControllerError> {
         let w = &self.weights;
         for (name, v) in [
             ("comfort", w.comfort),
@@ -321,28 +337,18 @@ impl DmpcTuning {
             ("user_flow", w.user_flow),
             ("bypass_flow", w.bypass_flow),
         ] {
-            if !(v.is_finite() && v >= 0.0) {
-                return Err(format!(
-                    "weights.{name} = {v}: expected a finite number >= 0"
-                ));
-            }
+            at_least(name, v, 0.0).map_err(|e| e.within("weights"))?;
         }
         let r = &self.rate_limits;
         for (name, v) in [
             ("supply_temp_k", r.supply_temp_k),
             ("flow_kg_s", r.flow_kg_s),
         ] {
-            if !(v.is_finite() && v > 0.0) {
-                return Err(format!(
-                    "rate_limits.{name} = {v}: expected a finite number > 0"
-                ));
-            }
+            positive(name, v).map_err(|e| e.within("rate_limits"))?;
         }
-        if self.horizon_steps == 0 {
-            return Err("horizon_steps = 0: expected at least 1".to_owned());
-        }
-        self.sqp.validate()?;
-        self.admm.validate()
+        check_horizon_steps(self.horizon_steps)?;
+        self.sqp.validate().map_err(|e| e.within("sqp"))?;
+        self.admm.validate().map_err(|e| e.within("admm"))
     }
 }
 
@@ -352,13 +358,17 @@ mod tests {
 
     #[test]
     fn both_variants_are_valid_and_bad_fields_are_named() {
-        assert_eq!(DmpcTuning::default().validate(), Ok(()));
-        assert_eq!(AdmmSettings::paper().validate(), Ok(()));
+        assert!(DmpcTuning::default().validate().is_ok());
+        assert!(AdmmSettings::paper().validate().is_ok());
         let mut s = AdmmSettings {
             penalty_temp: -1.0,
             ..AdmmSettings::default()
         };
-        assert!(s.validate().expect_err("invalid").contains("penalty_temp"));
+        assert!(s
+            .validate()
+            .expect_err("invalid")
+            .to_string()
+            .contains("penalty_temp"));
         s = AdmmSettings {
             max_iterations: 0,
             ..AdmmSettings::default()
@@ -366,13 +376,18 @@ mod tests {
         assert!(s
             .validate()
             .expect_err("invalid")
+            .to_string()
             .contains("max_iterations"));
         s.max_iterations = 30;
         s.balancing = Some(Balancing {
             tau: 1.0,
             ..Balancing::default()
         });
-        assert!(s.validate().expect_err("invalid").contains("tau"));
+        assert!(s
+            .validate()
+            .expect_err("invalid")
+            .to_string()
+            .contains("tau"));
         s = AdmmSettings::paper();
         s.dual_step = DualStep::Fixed {
             temp: 0.05,
@@ -381,15 +396,21 @@ mod tests {
         assert!(s
             .validate()
             .expect_err("invalid")
+            .to_string()
             .contains("dual_step.flow"));
         let mut t = DmpcTuning::default();
         t.weights.loss_return = f64::INFINITY;
-        assert!(t.validate().expect_err("invalid").contains("loss_return"));
+        assert!(t
+            .validate()
+            .expect_err("invalid")
+            .to_string()
+            .contains("loss_return"));
         t = DmpcTuning::default();
         t.rate_limits.flow_kg_s = 0.0;
         assert!(t
             .validate()
             .expect_err("invalid")
+            .to_string()
             .contains("rate_limits.flow_kg_s"));
     }
 }

@@ -1,13 +1,15 @@
 //! Nonlinear MPC machinery (SPEC §3.1): the horizon NLP of a multi-affine
-//! prediction model, solved by SQP with Clarabel QPs.
+//! prediction model, solved by SQP with Clarabel QPs in a condensed or a
+//! sparse layout.
 
+mod linearization;
 mod problem;
 mod qp;
 mod sqp;
 
-pub use problem::{Discretization, Dynamics, Horizon, LinearRow};
+pub use problem::{Block, Discretization, Dynamics, Horizon, LinearRow};
 pub use qp::QpError;
-pub use sqp::{Sqp, SqpResult, SqpSettings, Termination};
+pub use sqp::{QpLayout, Sqp, SqpResult, SqpSettings, Termination, MAX_SQP_ITERATIONS};
 
 #[cfg(test)]
-pub(crate) use sqp::{linearize, residual as residual_for_tests};
+pub(crate) use linearization::{linearize, residual as residual_for_tests};

@@ -14,6 +14,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use crate::error::{all_finite, at_least, positive, ControllerError};
+
 /// Continuous-time dynamics dx/dt = f_k(x, u) of a prediction model over
 /// interval k, with the interval's known disturbances built in.
 ///
@@ -21,6 +23,13 @@ use serde::{Deserialize, Serialize};
 /// others are held (the heat balances' ṁ·T products are). Then the exact
 /// Jacobian column of a variable is the difference f(v + e_j) − f(v) and no
 /// derivative is ever written by hand.
+///
+/// A model may consist of decoupled [`Block`]s (a network's buildings, each
+/// with its own states and its own copies of the coupled quantities as
+/// inputs): the rates of a block's states depend on that block's states and
+/// inputs only. Derivatives are then taken block by block, at a cost that
+/// grows linearly with the number of blocks, and the sparse QP layout keeps
+/// the blocks apart.
 pub trait Dynamics {
     /// Number of states.
     fn state_count(&self) -> usize;
@@ -28,6 +37,42 @@ pub trait Dynamics {
     fn input_count(&self) -> usize;
     /// f_k(x, u) into `dx`.
     fn rate(&self, k: usize, x: &[f64], u: &[f64], dx: &mut [f64]);
+    /// The decoupled blocks, in state order, covering every state and every
+    /// input exactly once. By default the whole model is one block.
+    fn blocks(&self) -> Vec<Block> {
+        vec![Block {
+            states: 0..self.state_count(),
+            inputs: 0..self.input_count(),
+        }]
+    }
+    /// f_k of block `block` alone: `x`, `u` and `dx` are that block's
+    /// slices. By default (one block) the whole model's [`Dynamics::rate`].
+    fn block_rate(&self, k: usize, block: usize, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        debug_assert_eq!(block, 0);
+        self.rate(k, x, u, dx);
+    }
+}
+
+/// A decoupled part of a model: the rates of `states` depend only on
+/// `states` and `inputs` (index ranges into a step's x and u).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Block {
+    /// The block's states.
+    pub states: std::ops::Range<usize>,
+    /// The block's inputs.
+    pub inputs: std::ops::Range<usize>,
+}
+
+impl Block {
+    /// Number of states.
+    pub fn state_count(&self) -> usize {
+        self.states.len()
+    }
+
+    /// Number of inputs.
+    pub fn input_count(&self) -> usize {
+        self.inputs.len()
+    }
 }
 
 /// How the dynamics are discretized over an interval with inputs held.
@@ -142,23 +187,23 @@ impl Horizon {
     }
 
     /// Checks dimensions, finiteness and bound order; names the offender.
-    pub fn validate(&self, dynamics: &dyn Dynamics) -> Result<(), String> {
+    pub fn validate(&self, dynamics: &dyn Dynamics) -> Result<(), ControllerError> {
         let nx = dynamics.state_count();
         let nu = dynamics.input_count();
         let n = self.steps * (nx + nu);
         if self.steps == 0 {
-            return Err("horizon: at least one step expected".to_owned());
-        }
-        if !(self.sample_time_s.is_finite() && self.sample_time_s > 0.0) {
-            return Err(format!(
-                "horizon: sample time {} s, expected > 0",
-                self.sample_time_s
+            return Err(ControllerError::invalid(
+                "horizon.steps",
+                0,
+                "at least one step",
             ));
         }
+        positive("horizon.sample_time_s", self.sample_time_s)?;
         if self.initial_state.len() != nx {
-            return Err(format!(
-                "horizon: initial state of {} values, the model has {nx} states",
-                self.initial_state.len()
+            return Err(ControllerError::size(
+                "horizon: initial state values",
+                self.initial_state.len(),
+                nx,
             ));
         }
         for (name, v) in [
@@ -169,37 +214,33 @@ impl Horizon {
             ("upper", &self.upper),
         ] {
             if v.len() != n {
-                return Err(format!(
-                    "horizon: {name} has {} values, expected {n}",
-                    v.len()
+                return Err(ControllerError::size(
+                    format!("horizon: {name} values"),
+                    v.len(),
+                    n,
                 ));
             }
         }
-        if let Some(i) = self.initial_state.iter().position(|v| !v.is_finite()) {
-            return Err(format!(
-                "horizon: initial state {i} = {}, expected a finite number",
-                self.initial_state[i]
-            ));
-        }
+        all_finite("horizon.initial_state", &self.initial_state)?;
+        all_finite("horizon.references", &self.references)?;
+        all_finite("horizon.linear", &self.linear)?;
         for i in 0..n {
-            let finite = self.weights[i].is_finite()
-                && self.weights[i] >= 0.0
-                && self.references[i].is_finite()
-                && self.linear[i].is_finite();
-            if !finite || self.lower[i] > self.upper[i] || self.lower[i].is_nan() {
-                return Err(format!(
-                    "horizon: variable {i}: weight {}, reference {}, linear {}, bounds [{}, {}]",
-                    self.weights[i],
-                    self.references[i],
-                    self.linear[i],
-                    self.lower[i],
-                    self.upper[i]
+            at_least(&format!("horizon.weights[{i}]"), self.weights[i], 0.0)?;
+            if self.lower[i] > self.upper[i] || self.lower[i].is_nan() || self.upper[i].is_nan() {
+                return Err(ControllerError::invalid(
+                    format!("horizon.bounds[{i}]"),
+                    format!("[{}, {}]", self.lower[i], self.upper[i]),
+                    "lower <= upper",
                 ));
             }
         }
-        for row in self.equalities.iter().chain(&self.inequalities) {
+        for (r, row) in self.equalities.iter().chain(&self.inequalities).enumerate() {
             if !row.rhs.is_finite() || row.terms.iter().any(|(j, a)| *j >= n || !a.is_finite()) {
-                return Err(format!("horizon: linear row {row:?} out of range"));
+                return Err(ControllerError::invalid(
+                    format!("horizon.linear_rows[{r}]"),
+                    format!("{row:?}"),
+                    format!("finite coefficients on variables below {n}"),
+                ));
             }
         }
         Ok(())

@@ -154,8 +154,8 @@ pub enum Failure {
         what: String,
     },
     /// The CMPC oracle of `--cmpc-gap` cannot be set up.
-    #[error("cannot set up the CMPC oracle: {0}")]
-    Oracle(String),
+    #[error("cannot set up the CMPC oracle")]
+    Oracle(#[source] ControllerError),
     /// An output could not be written.
     #[error(transparent)]
     Output(#[from] OutputError),
@@ -398,7 +398,7 @@ fn simulate(
             if let Some(oracle) = &oracle {
                 let gap = dmpc
                     .last_snapshot()
-                    .ok_or_else(|| "DMPC kept no snapshot of its decision".to_owned())
+                    .ok_or(ControllerError::NoDecision)
                     .and_then(|snapshot| oracle.oracle(snapshot, &dmpc.tuning().sqp));
                 match gap {
                     Ok(gap) => decision

@@ -11,7 +11,9 @@
 
 use std::path::Path;
 
-use controller::{Cmpc, Controller, DecMpc, DecMpcTuning, Dmpc, DmpcTuning, OpenLoop};
+use controller::{
+    Cmpc, Controller, ControllerError, DecMpc, DecMpcTuning, Dmpc, DmpcTuning, OpenLoop,
+};
 use serde::Deserialize;
 
 use super::signal::{self, PerBuilding, Signal};
@@ -164,43 +166,40 @@ impl BuiltController {
     }
 }
 
-/// Checks a tuning at load: `validate` names the field as
-/// `<name> = <value>: expected <what>`; the error names
-/// `controller.tuning.<prefix><name>`.
+/// Checks a tuning at load: an invalid field `<name>` of the tuning is
+/// reported as `controller.tuning.<prefix><name>`.
 pub(super) fn check_tuning(
     file: &Path,
     prefix: &str,
-    validate: impl FnOnce() -> Result<(), String>,
+    validate: impl FnOnce() -> Result<(), ControllerError>,
 ) -> Result<(), ScenarioError> {
-    validate().map_err(|why| {
-        let parsed = why.split_once(" = ").and_then(|(name, rest)| {
-            rest.split_once(": expected ")
-                .map(|(value, expected)| (name, value, expected))
-        });
-        match parsed {
-            Some((name, value, expected)) if !name.contains(' ') => ScenarioError::Invalid {
-                file: file.to_owned(),
-                field: format!("controller.tuning.{prefix}{name}"),
-                value: value.to_owned(),
-                expected: expected.to_owned(),
-            },
-            _ => ScenarioError::Invalid {
-                file: file.to_owned(),
-                field: "controller.tuning".to_owned(),
-                value: why,
-                expected: "a valid tuning".to_owned(),
-            },
-        }
+    validate().map_err(|e| match e {
+        ControllerError::Invalid {
+            field,
+            value,
+            expected,
+        } => ScenarioError::Invalid {
+            file: file.to_owned(),
+            field: format!("controller.tuning.{prefix}{field}"),
+            value,
+            expected,
+        },
+        other => ScenarioError::Invalid {
+            file: file.to_owned(),
+            field: "controller.tuning".to_owned(),
+            value: other.to_string(),
+            expected: "a valid tuning".to_owned(),
+        },
     })
 }
 
 impl Scenario {
     /// A fresh controller for a run of this scenario.
     pub fn build_controller(&self) -> Result<BuiltController, ScenarioError> {
-        let invalid = |why: String| ScenarioError::Invalid {
+        let invalid = |why: ControllerError| ScenarioError::Invalid {
             file: self.path.clone(),
             field: "controller".to_owned(),
-            value: why,
+            value: why.to_string(),
             expected: "a controller that fits the network".to_owned(),
         };
         let initial_producer = (

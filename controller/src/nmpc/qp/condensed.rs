@@ -1,0 +1,182 @@
+//! The condensed layout: the states eliminated through the linearized
+//! dynamics, the QP dense in the inputs.
+//!
+//! In the step Δ = z − z̄, the linearized dynamics J_x Δx + J_u Δu = −r(z̄)
+//! fix the states: Δx = S Δu + s₀ with S = −J_x⁻¹ J_u, s₀ = −J_x⁻¹ r (J_x
+//! is block bidiagonal with invertible diagonal blocks I − T_s ∂f/∂x). With
+//! T = [S; I] and t = [s₀; 0], the full-space model ½ ΔᵀHΔ + gᵀΔ
+//! (H = diag(2w) + Σ y_i ∇²r_i, the Lagrangian Hessian) becomes
+//!
+//! ```text
+//! minimize    ½ Δuᵀ H_r Δu + g_rᵀ Δu      H_r = Tᵀ H T,  g_r = Tᵀ (H t + g)
+//! subject to  (E T) Δu = e − E (z̄ + t)                     (Zero cone)
+//!             ±(T Δu)_i ≤ ±(bound_i − z̄_i − t_i)            (Nonnegative)
+//!             (G T) Δu ≤ h − G (z̄ + t)                      (Nonnegative)
+//! ```
+//!
+//! H_r is raised to positive definite where it is not
+//! ([`super::raise_eigenvalues`]).
+
+use clarabel::algebra::CscMatrix;
+use nalgebra::{DMatrix, DVector};
+
+use super::{csc_by_rows, raise_eigenvalues, rows, ClarabelQp, QpError, QpSolution, Workspace};
+use crate::nmpc::problem::Horizon;
+
+/// The persistent condensed QP of one horizon structure: dense P (upper
+/// triangle), and A with the structural pattern of the condensing: a row's
+/// term on input u_k touches that input's column, a term on a state x_k
+/// the columns of u_0 … u_{k−1} (the inputs it depends on).
+#[derive(Debug, Default)]
+pub(crate) struct Qp {
+    workspace: Workspace<(usize, usize, Vec<Vec<usize>>)>,
+}
+
+/// A dense CSC matrix with every entry of the upper triangle stored
+/// (column-major).
+fn upper_csc(n: usize, value: impl Fn(usize, usize) -> f64) -> CscMatrix<f64> {
+    let mut colptr = Vec::with_capacity(n + 1);
+    let mut rowval = Vec::new();
+    let mut nzval = Vec::new();
+    colptr.push(0);
+    for j in 0..n {
+        for i in 0..=j {
+            rowval.push(i);
+            nzval.push(value(i, j));
+        }
+        colptr.push(rowval.len());
+    }
+    CscMatrix::new(n, n, colptr, rowval, nzval)
+}
+
+impl Qp {
+    /// Solves the QP at z̄. `jacobian` holds (row, column, value) entries of
+    /// ∂r/∂z, `residual` is r(z̄), `curvature` the Lagrangian curvature as
+    /// (a, b, h) entries (a ≤ b; off-diagonal ones count for both
+    /// triangles). `bounded` says which variables' bounds are rows of the
+    /// QP (the others are left free).
+    pub fn solve(
+        &mut self,
+        horizon: &Horizon,
+        jacobian: &[((usize, usize), f64)],
+        residual: &[f64],
+        curvature: &[((usize, usize), f64)],
+        z_bar: &[f64],
+        bounded: impl Fn(usize) -> bool,
+    ) -> Result<QpSolution, QpError> {
+        let n = horizon.variable_count();
+        let nxs = horizon.steps * horizon.state_count();
+        let nus = n - nxs;
+        // Dense J = [J_x J_u] (states come first in z).
+        let mut jx = DMatrix::<f64>::zeros(nxs, nxs);
+        let mut ju = DMatrix::<f64>::zeros(nxs, nus);
+        for ((r, c), v) in jacobian {
+            if *c < nxs {
+                jx[(*r, *c)] += v;
+            } else {
+                ju[(*r, *c - nxs)] += v;
+            }
+        }
+        let lu = jx.clone().lu();
+        let s = lu.solve(&(-&ju)).ok_or(QpError::SingularDynamics)?;
+        let s0 = lu
+            .solve(&(-DVector::from_column_slice(residual)))
+            .ok_or(QpError::SingularDynamics)?;
+        // T = [S; I], t = [s0; 0].
+        let mut t_mat = DMatrix::<f64>::zeros(n, nus);
+        t_mat.view_mut((0, 0), (nxs, nus)).copy_from(&s);
+        for j in 0..nus {
+            t_mat[(nxs + j, j)] = 1.0;
+        }
+        let mut t_vec = DVector::<f64>::zeros(n);
+        t_vec.rows_mut(0, nxs).copy_from(&s0);
+        // Full-space H and g.
+        let mut h = DMatrix::<f64>::zeros(n, n);
+        for i in 0..n {
+            h[(i, i)] = 2.0 * horizon.weights[i];
+        }
+        for ((a, b), v) in curvature {
+            h[(*a, *b)] += v;
+            if a != b {
+                h[(*b, *a)] += v;
+            }
+        }
+        let mut g = DVector::<f64>::zeros(n);
+        horizon.cost_gradient(z_bar, g.as_mut_slice());
+        let ht = &h * &t_mat;
+        let mut h_red = t_mat.transpose() * &ht;
+        let g_red = t_mat.transpose() * (&h * &t_vec + &g);
+        h_red = (&h_red + h_red.transpose()) * 0.5;
+        // Condensed rows: (a T) Δu (= or ≤) rhs − a (z̄ + t).
+        let (all_rows, equalities) = rows(horizon, bounded);
+        let m = all_rows.len();
+        let mut a_red = DMatrix::<f64>::zeros(m, nus);
+        let mut b = vec![0.0; m];
+        for (r, row) in all_rows.iter().enumerate() {
+            let mut rhs = row.rhs;
+            for (j, a) in &row.terms {
+                rhs -= a * (z_bar[*j] + t_vec[*j]);
+                for c in 0..nus {
+                    a_red[(r, c)] += a * t_mat[(*j, c)];
+                }
+            }
+            b[r] = rhs;
+        }
+        raise_eigenvalues(&mut h_red);
+        let nx = horizon.state_count();
+        let nu = nus / horizon.steps;
+        let row_columns: Vec<Vec<usize>> = all_rows
+            .iter()
+            .map(|row| {
+                let mut cols: Vec<usize> = Vec::new();
+                for (j, _) in &row.terms {
+                    if *j < nxs {
+                        // x_k, k = j / nx + 1, depends on u_0 … u_{k−1}.
+                        cols.extend(0..(j / nx + 1) * nu);
+                    } else {
+                        cols.push(j - nxs);
+                    }
+                }
+                cols.sort_unstable();
+                cols.dedup();
+                cols
+            })
+            .collect();
+        let p = upper_csc(nus, |i, j| h_red[(i, j)]);
+        let a = csc_by_rows(m, nus, &row_columns, |i, j| a_red[(i, j)]);
+        let q: Vec<f64> = g_red.iter().copied().collect();
+        let sol = self.workspace.solve(
+            (nus, equalities, row_columns),
+            &ClarabelQp {
+                p: &p,
+                q: &q,
+                a: &a,
+                b: &b,
+                equalities,
+            },
+        )?;
+        let du = DVector::from_column_slice(&sol.x);
+        let predicted_decrease = -(g_red.dot(&du) + 0.5 * du.dot(&(&h_red * &du)));
+        let delta = &t_mat * &du + &t_vec;
+        // Multipliers of the dynamics: J_xᵀ y = −(H Δ + g + Aᵀ λ)_x.
+        let mut v = &h * &delta + &g;
+        for (row, lambda) in all_rows.iter().zip(&sol.z) {
+            for (j, a) in &row.terms {
+                v[*j] += a * lambda;
+            }
+        }
+        let y = jx
+            .transpose()
+            .lu()
+            .solve(&(-v.rows(0, nxs).into_owned()))
+            .map(|y| y.iter().copied().collect())
+            .unwrap_or_else(|| vec![0.0; nxs]);
+        Ok(QpSolution {
+            z: z_bar.iter().zip(delta.iter()).map(|(z, d)| z + d).collect(),
+            dynamics_duals: y,
+            equality_duals: sol.z[..horizon.equalities.len()].to_vec(),
+            predicted_decrease,
+            iterations: sol.iterations,
+        })
+    }
+}
