@@ -8,16 +8,24 @@
 //!   and the layout of the state vector.
 //! * [`Plant`] — the network's ODEs, both producer modes and the derived
 //!   quantities (§1.6).
+//! * [`limits`] — the plausible range of every parameter kind and
+//!   temperature, one table for the network, the FMU and the scenarios.
 //! * [`Stepper`] — exact advance over a step with inputs held, for any step
 //!   size (the system is stiff).
+//! * [`file`] — reading an input file with bounds (regular files only, a
+//!   size cap): the network file's reader, which `dhn` reuses for its other
+//!   inputs; [`number`] — numbers in messages in their shortest form.
 //!
 //! Everything is in SI units (K, kg/s, W, J, m, Pa, s).
 #![forbid(unsafe_code)]
 
 mod error;
 mod expm;
+pub mod file;
 pub mod hydraulics;
+pub mod limits;
 mod network;
+pub mod number;
 mod plant;
 mod step;
 mod structure;
@@ -25,10 +33,12 @@ pub mod thermal;
 
 pub use error::ModelError;
 pub use hydraulics::Flows;
+pub use limits::{ParamKind, Range};
 pub use network::{
     celsius_to_kelvin, kelvin_to_celsius, Building, BuildingPipes, Network, Pipe, Producer,
     ProducerMode, ReactiveProducer, Water, CELSIUS_OFFSET_K,
 };
+pub use number::{shortest, Num};
 pub use plant::{
     BuildingCoefficients, BuildingFlows, Inputs, Plant, Quantities, Saturation, SegmentTemps,
 };

@@ -7,12 +7,15 @@ use std::path::Path;
 use serde::{Deserialize, Serialize};
 
 use crate::error::ModelError;
+use crate::file::{read_bounded_text, MAX_NETWORK_FILE_BYTES};
+use crate::limits::ParamKind;
+use crate::number::shortest;
 
 /// Offset between the Celsius and Kelvin scales.
 pub const CELSIUS_OFFSET_K: f64 = 273.15;
 
 /// Converts a temperature in °C (an edge unit) to K.
-pub fn celsius_to_kelvin(temp_c: f64) -> f64 {
+pub const fn celsius_to_kelvin(temp_c: f64) -> f64 {
     temp_c + CELSIUS_OFFSET_K
 }
 
@@ -177,13 +180,15 @@ impl Building {
 const RESERVED_NAMES: [&str; 3] = ["HP", "bypass", "time"];
 
 impl Network {
-    /// Reads and validates a network file. Errors name the file, and for
-    /// JSON errors the line and column.
+    /// Reads and validates a network file (a regular file of at most
+    /// [`MAX_NETWORK_FILE_BYTES`]). Errors name the file, and for JSON
+    /// errors the line and column.
     pub fn from_file(path: &Path) -> Result<Self, ModelError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ModelError::Io {
+        let io = |source| ModelError::Io {
             path: path.display().to_string(),
             source,
-        })?;
+        };
+        let text = read_bounded_text(path, MAX_NETWORK_FILE_BYTES).map_err(io)?;
         Self::from_json(&text).map_err(|err| err.in_file(path))
     }
 
@@ -215,8 +220,10 @@ impl Network {
         self.buildings.iter().position(|b| b.name == name)
     }
 
-    /// Checks every value: positive geometry and properties, ordered
-    /// temperature limits, unique identifier names, at least one building.
+    /// Checks every value against its plausible range
+    /// ([`ParamKind::range`]), the producer's temperature limits for order,
+    /// the names for unique identifiers, and that there is a building.
+    /// Errors name the field, the value and the range.
     pub fn validate(&self) -> Result<(), ModelError> {
         if self.buildings.is_empty() {
             return Err(ModelError::invalid(
@@ -226,38 +233,73 @@ impl Network {
             ));
         }
         let w = &self.water;
-        positive("water.density_kg_m3", w.density_kg_m3)?;
-        positive("water.specific_heat_j_kg_k", w.specific_heat_j_kg_k)?;
-        positive("water.friction_factor", w.friction_factor)?;
+        check("water.density_kg_m3", w.density_kg_m3, ParamKind::Density)?;
+        check(
+            "water.specific_heat_j_kg_k",
+            w.specific_heat_j_kg_k,
+            ParamKind::SpecificHeat,
+        )?;
+        check(
+            "water.friction_factor",
+            w.friction_factor,
+            ParamKind::FrictionFactor,
+        )?;
 
         let p = &self.producer;
-        positive("producer.max_flow_kg_s", p.max_flow_kg_s)?;
-        positive("producer.min_supply_temp_k", p.min_supply_temp_k)?;
-        positive("producer.max_supply_temp_k", p.max_supply_temp_k)?;
+        check(
+            "producer.max_flow_kg_s",
+            p.max_flow_kg_s,
+            ParamKind::ProducerMaxFlow,
+        )?;
+        check(
+            "producer.min_supply_temp_k",
+            p.min_supply_temp_k,
+            ParamKind::Temperature,
+        )?;
+        check(
+            "producer.max_supply_temp_k",
+            p.max_supply_temp_k,
+            ParamKind::Temperature,
+        )?;
         if p.min_supply_temp_k > p.max_supply_temp_k {
             return Err(ModelError::invalid(
                 "producer.max_supply_temp_k",
-                &p.max_supply_temp_k.to_string(),
+                &shortest(p.max_supply_temp_k),
                 "a value not below producer.min_supply_temp_k",
             ));
         }
         let r = &p.reactive;
-        positive(
-            "producer.reactive.nominal_supply_temp_k",
-            r.nominal_supply_temp_k,
-        )?;
-        positive(
-            "producer.reactive.return_temp_setpoint_k",
-            r.return_temp_setpoint_k,
-        )?;
-        non_negative("producer.reactive.temp_gain", r.temp_gain)?;
-        positive("producer.reactive.time_constant_s", r.time_constant_s)?;
-        non_negative("producer.reactive.nominal_flow_kg_s", r.nominal_flow_kg_s)?;
-        non_negative(
-            "producer.reactive.nominal_bypass_flow_kg_s",
-            r.nominal_bypass_flow_kg_s,
-        )?;
-        non_negative("producer.reactive.flow_gain", r.flow_gain)?;
+        for (field, value, kind) in [
+            (
+                "nominal_supply_temp_k",
+                r.nominal_supply_temp_k,
+                ParamKind::Temperature,
+            ),
+            (
+                "return_temp_setpoint_k",
+                r.return_temp_setpoint_k,
+                ParamKind::Temperature,
+            ),
+            ("temp_gain", r.temp_gain, ParamKind::ReactiveGain),
+            (
+                "time_constant_s",
+                r.time_constant_s,
+                ParamKind::TimeConstant,
+            ),
+            (
+                "nominal_flow_kg_s",
+                r.nominal_flow_kg_s,
+                ParamKind::NominalFlow,
+            ),
+            (
+                "nominal_bypass_flow_kg_s",
+                r.nominal_bypass_flow_kg_s,
+                ParamKind::NominalFlow,
+            ),
+            ("flow_gain", r.flow_gain, ParamKind::ReactiveGain),
+        ] {
+            check(&format!("producer.reactive.{field}"), value, kind)?;
+        }
 
         validate_pipe("bypass", &self.bypass)?;
         for (i, b) in self.buildings.iter().enumerate() {
@@ -293,50 +335,63 @@ impl Network {
             for (key, pipe) in pipes {
                 validate_pipe(&format!("{at}.pipes.{key}"), pipe)?;
             }
-            positive(&format!("{at}.heat_capacity_j_k"), b.heat_capacity_j_k)?;
-            positive(&format!("{at}.envelope_area_m2"), b.envelope_area_m2)?;
-            non_negative(
-                &format!("{at}.envelope_coefficient_w_m2_k"),
-                b.envelope_coefficient_w_m2_k,
-            )?;
-            positive(
-                &format!("{at}.max_differential_pressure_pa"),
-                b.max_differential_pressure_pa,
-            )?;
+            for (field, value, kind) in [
+                (
+                    "heat_capacity_j_k",
+                    b.heat_capacity_j_k,
+                    ParamKind::HeatCapacity,
+                ),
+                (
+                    "envelope_area_m2",
+                    b.envelope_area_m2,
+                    ParamKind::EnvelopeArea,
+                ),
+                (
+                    "envelope_coefficient_w_m2_k",
+                    b.envelope_coefficient_w_m2_k,
+                    ParamKind::EnvelopeCoefficient,
+                ),
+                (
+                    "max_differential_pressure_pa",
+                    b.max_differential_pressure_pa,
+                    ParamKind::DifferentialPressure,
+                ),
+            ] {
+                check(&format!("{at}.{field}"), value, kind)?;
+            }
         }
         Ok(())
     }
 }
 
 fn validate_pipe(at: &str, pipe: &Pipe) -> Result<(), ModelError> {
-    positive(&format!("{at}.length_m"), pipe.length_m)?;
-    positive(&format!("{at}.diameter_m"), pipe.diameter_m)?;
-    non_negative(
+    check(
+        &format!("{at}.length_m"),
+        pipe.length_m,
+        ParamKind::PipeLength,
+    )?;
+    check(
+        &format!("{at}.diameter_m"),
+        pipe.diameter_m,
+        ParamKind::PipeDiameter,
+    )?;
+    check(
         &format!("{at}.heat_transfer_w_m2_k"),
         pipe.heat_transfer_w_m2_k,
+        ParamKind::PipeHeatTransfer,
     )
 }
 
-fn positive(field: &str, value: f64) -> Result<(), ModelError> {
-    if value.is_finite() && value > 0.0 {
+/// `value` must lie in the plausible range of its kind.
+fn check(field: &str, value: f64, kind: ParamKind) -> Result<(), ModelError> {
+    let range = kind.range();
+    if range.contains(value) {
         Ok(())
     } else {
         Err(ModelError::invalid(
             field,
-            &value.to_string(),
-            "a finite number > 0",
-        ))
-    }
-}
-
-fn non_negative(field: &str, value: f64) -> Result<(), ModelError> {
-    if value.is_finite() && value >= 0.0 {
-        Ok(())
-    } else {
-        Err(ModelError::invalid(
-            field,
-            &value.to_string(),
-            "a finite number >= 0",
+            &shortest(value),
+            &range.expected(),
         ))
     }
 }

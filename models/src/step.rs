@@ -86,7 +86,7 @@ impl Stepper {
         if !(dt_s.is_finite() && dt_s >= 0.0) {
             return Err(ModelError::BadInput {
                 name: "step size".to_owned(),
-                value: dt_s.to_string(),
+                value: crate::number::shortest(dt_s),
                 expected: "a finite number of seconds >= 0".to_owned(),
             });
         }

@@ -62,7 +62,85 @@ fn negative_length_is_named_with_its_path() {
     v["buildings"][2]["pipes"]["F"]["length_m"] = (-40.0).into();
     let err = error_of(&v);
     assert!(err.contains("buildings[2].pipes.F.length_m = -40"), "{err}");
-    assert!(err.contains("> 0"), "{err}");
+    assert!(err.contains("a number in (0, 100000] m"), "{err}");
+}
+
+/// Issue 8, item 7: a heat-transfer coefficient of 1e30 ran to a
+/// "completed" run with T_b = 1e-11 K; it is out of its range now, and the
+/// file, the field, the value (shortest form) and the range are named.
+#[test]
+fn an_implausible_parameter_names_file_field_value_and_range() {
+    let mut v = paper_json();
+    v["buildings"][0]["pipes"]["S2"]["heat_transfer_w_m2_k"] = 1e30.into();
+    let dir = std::env::temp_dir().join(format!("models-range-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).expect("temp dir");
+    let path = dir.join("hot.json");
+    std::fs::write(&path, v.to_string()).expect("write");
+    let err = Network::from_file(&path)
+        .expect_err("implausible")
+        .to_string();
+    std::fs::remove_dir_all(&dir).ok();
+    assert!(err.contains("hot.json: "), "{err}");
+    assert!(
+        err.contains("buildings[0].pipes.S2.heat_transfer_w_m2_k = 1e30: expected a number in [0, 10000] W/(m² K)"),
+        "{err}"
+    );
+}
+
+/// Every number of the network has a range: 1e30 anywhere is refused,
+/// naming that field.
+#[test]
+fn every_number_of_the_network_has_a_plausible_range() {
+    fn leaves(value: &serde_json::Value, path: String, out: &mut Vec<String>) {
+        match value {
+            serde_json::Value::Object(map) => {
+                for (key, v) in map {
+                    let sub = if path.is_empty() {
+                        key.clone()
+                    } else {
+                        format!("{path}.{key}")
+                    };
+                    leaves(v, sub, out);
+                }
+            }
+            serde_json::Value::Array(items) => {
+                for (i, v) in items.iter().enumerate() {
+                    leaves(v, format!("{path}[{i}]"), out);
+                }
+            }
+            serde_json::Value::Number(_) => out.push(path),
+            _ => {}
+        }
+    }
+    fn at<'a>(value: &'a mut serde_json::Value, path: &str) -> &'a mut serde_json::Value {
+        path.split('.')
+            .fold(value, |v, part| match part.split_once('[') {
+                Some((key, index)) => {
+                    let i: usize = index.trim_end_matches(']').parse().expect("an index");
+                    &mut v[key][i]
+                }
+                None => &mut v[part],
+            })
+    }
+    let original = paper_json();
+    let mut fields = Vec::new();
+    leaves(&original, String::new(), &mut fields);
+    assert_eq!(
+        fields.len(),
+        73,
+        "3 × 19 + bypass 3 + water 3 + producer 10"
+    );
+    for field in fields {
+        for bad in [1e30, -1e30] {
+            let mut v = original.clone();
+            *at(&mut v, &field) = bad.into();
+            let err = error_of(&v);
+            assert!(
+                err.contains(&format!("{field} = ")),
+                "{field} = {bad}: {err}"
+            );
+        }
+    }
 }
 
 #[test]

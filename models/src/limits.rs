@@ -1,0 +1,240 @@
+//! Plausible ranges: every parameter kind of the network and every
+//! temperature the plant takes or gives, in one table.
+//!
+//! A value outside its range is a mistake (a typo, a wrong unit, a missing
+//! exponent), not a design: `heat_transfer_w_m2_k: 1e30` or a start value
+//! of 1e30 K would run to a "result" of nonsense. [`Network::validate`]
+//! checks every network field against [`ParamKind::range`]; the plant FMU
+//! checks its parameters, start values and inputs against the same ranges
+//! in `fmi2SetReal`, and its states after every step against
+//! [`STATE_TEMP_K`]; scenario files check ambient temperatures, set-points,
+//! initial temperatures and open-loop signals against them before a run.
+//!
+//! The ranges are generous on purpose (the benchmark's values sit well
+//! inside, SPEC §1.5); all in SI units:
+//!
+//! | kind | range |
+//! |---|---|
+//! | pipe length L | (0, 100 000] m |
+//! | pipe diameter D | [0.005, 5] m |
+//! | pipe heat-transfer coefficient h | [0, 10 000] W/(m² K) |
+//! | building heat capacity C_b | [10⁴, 10¹²] J/K |
+//! | envelope area A_b | (0, 10⁶] m² |
+//! | envelope coefficient h_b | [0, 100] W/(m² K) |
+//! | differential pressure Δp_max | (0, 10⁷] Pa |
+//! | water density ρ | [500, 2000] kg/m³ |
+//! | specific heat c_p | [1000, 10 000] J/(kg K) |
+//! | friction factor f | [0.001, 1] |
+//! | producer limit ṁ_HP^max | (0, 1000] kg/s |
+//! | nominal flows ṁ_nom, ṁ_B^nom; flow inputs | [0, 1000] kg/s |
+//! | reactive gains K_T, K_m | [0, 1000] |
+//! | reactive time constant τ_HP | [1, 10⁶] s |
+//! | water temperatures: supply limits, T_nom, T_ret^set, set-point inputs, initial temperatures | [173.15, 473.15] K (−100 … 200 °C) |
+//! | ambient temperature T_amb | [183.15, 333.15] K (−90 … 60 °C) |
+//! | indoor set-points (scenarios) | [273.15, 323.15] K (0 … 50 °C) |
+//! | the plant's states after a step | [100, 600] K |
+//!
+//! The temperature bounds are set in °C and converted as a scenario's
+//! values are (`−90 °C` is the binary 183.14999999999998 K), so a value a
+//! scenario accepts at a bound the FMU accepts too.
+//!
+//! The states' range is wider than every input's: the exact solution stays
+//! within the hull of the inputs and start values, so a state outside it is
+//! a numerical failure, never physics.
+//!
+//! [`Network::validate`]: crate::Network::validate
+
+use std::fmt;
+
+use crate::network::celsius_to_kelvin;
+use crate::number::{tidy, Num};
+
+/// An interval of plausible values: `[min, max]`, or `(min, max]` when
+/// `min` itself is excluded (a length must be > 0).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Range {
+    /// Lower bound.
+    pub min: f64,
+    /// Whether `min` itself is excluded.
+    pub min_exclusive: bool,
+    /// Upper bound (included).
+    pub max: f64,
+    /// The unit, for messages (`""` for a dimensionless number).
+    pub unit: &'static str,
+}
+
+impl Range {
+    /// `[min, max]`.
+    pub const fn closed(min: f64, max: f64, unit: &'static str) -> Range {
+        Range {
+            min,
+            min_exclusive: false,
+            max,
+            unit,
+        }
+    }
+
+    /// `(min, max]`.
+    pub const fn above(min: f64, max: f64, unit: &'static str) -> Range {
+        Range {
+            min,
+            min_exclusive: true,
+            max,
+            unit,
+        }
+    }
+
+    /// Whether `value` is a finite number inside the range.
+    pub fn contains(&self, value: f64) -> bool {
+        let above_min = if self.min_exclusive {
+            value > self.min
+        } else {
+            value >= self.min
+        };
+        value.is_finite() && above_min && value <= self.max
+    }
+
+    /// What a valid value looks like, for messages: `a number in (0, 5] m`.
+    pub fn expected(&self) -> String {
+        format!("a number in {self}")
+    }
+}
+
+/// `[0, 10000] W/(m² K)` or `(0, 5] m`.
+impl fmt::Display for Range {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        let open = if self.min_exclusive { '(' } else { '[' };
+        // Bounds converted from °C show as written (183.15, not
+        // 183.14999999999998).
+        write!(f, "{open}{}, {}]", Num(tidy(self.min)), Num(tidy(self.max)))?;
+        if !self.unit.is_empty() {
+            write!(f, " {}", self.unit)?;
+        }
+        Ok(())
+    }
+}
+
+/// The temperatures of water in the plant [K]: the producer's supply
+/// limits, T_nom and T_ret^set, the supply set-point input and the
+/// initial temperatures (−100 … 200 °C).
+pub const PLANT_TEMP_K: Range =
+    Range::closed(celsius_to_kelvin(-100.0), celsius_to_kelvin(200.0), "K");
+/// The ambient temperature T_amb [K] (−90 … 60 °C, beyond the records
+/// measured on Earth).
+pub const AMBIENT_TEMP_K: Range =
+    Range::closed(celsius_to_kelvin(-90.0), celsius_to_kelvin(60.0), "K");
+/// Indoor set-points of a scenario [K] (0 … 50 °C).
+pub const SETPOINT_TEMP_K: Range =
+    Range::closed(celsius_to_kelvin(0.0), celsius_to_kelvin(50.0), "K");
+/// The plant's states after a step [K]: wider than any input's range (see
+/// the module); outside, the step failed numerically.
+pub const STATE_TEMP_K: Range = Range::closed(100.0, 600.0, "K");
+/// Flows asked of the plant (producer and valve set-points) [kg/s].
+pub const FLOW_KG_S: Range = Range::closed(0.0, 1000.0, "kg/s");
+
+/// The kinds of network parameter, each with its plausible range.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ParamKind {
+    /// A pipe's length L [m].
+    PipeLength,
+    /// A pipe's inner diameter D [m].
+    PipeDiameter,
+    /// A pipe's heat-transfer coefficient h [W/(m² K)].
+    PipeHeatTransfer,
+    /// A building's heat capacity C_b [J/K].
+    HeatCapacity,
+    /// A building's envelope area A_b [m²].
+    EnvelopeArea,
+    /// A building's envelope coefficient h_b [W/(m² K)].
+    EnvelopeCoefficient,
+    /// The differential pressure Δp_max over a service line [Pa].
+    DifferentialPressure,
+    /// Water density ρ [kg/m³].
+    Density,
+    /// Water specific heat c_p [J/(kg K)].
+    SpecificHeat,
+    /// Darcy friction factor f [-].
+    FrictionFactor,
+    /// The producer's flow limit ṁ_HP^max [kg/s].
+    ProducerMaxFlow,
+    /// A nominal flow of the reactive producer (ṁ_nom, ṁ_B^nom) [kg/s].
+    NominalFlow,
+    /// A gain of the reactive producer (K_T, K_m) [-].
+    ReactiveGain,
+    /// The reactive producer's time constant τ_HP [s].
+    TimeConstant,
+    /// A water temperature: supply limits, T_nom, T_ret^set [K].
+    Temperature,
+    /// The initial value of a state [K].
+    InitialTemperature,
+}
+
+impl ParamKind {
+    /// The plausible range of this kind of parameter (the table of the
+    /// module).
+    pub const fn range(self) -> Range {
+        match self {
+            ParamKind::PipeLength => Range::above(0.0, 100_000.0, "m"),
+            ParamKind::PipeDiameter => Range::closed(0.005, 5.0, "m"),
+            ParamKind::PipeHeatTransfer => Range::closed(0.0, 10_000.0, "W/(m² K)"),
+            ParamKind::HeatCapacity => Range::closed(1e4, 1e12, "J/K"),
+            ParamKind::EnvelopeArea => Range::above(0.0, 1e6, "m²"),
+            ParamKind::EnvelopeCoefficient => Range::closed(0.0, 100.0, "W/(m² K)"),
+            ParamKind::DifferentialPressure => Range::above(0.0, 1e7, "Pa"),
+            ParamKind::Density => Range::closed(500.0, 2000.0, "kg/m³"),
+            ParamKind::SpecificHeat => Range::closed(1000.0, 10_000.0, "J/(kg K)"),
+            ParamKind::FrictionFactor => Range::closed(0.001, 1.0, ""),
+            ParamKind::ProducerMaxFlow => Range::above(0.0, FLOW_KG_S.max, "kg/s"),
+            ParamKind::NominalFlow => FLOW_KG_S,
+            ParamKind::ReactiveGain => Range::closed(0.0, 1000.0, ""),
+            ParamKind::TimeConstant => Range::closed(1.0, 1e6, "s"),
+            ParamKind::Temperature | ParamKind::InitialTemperature => PLANT_TEMP_K,
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn bounds_are_in_or_out_as_the_interval_says() {
+        let length = ParamKind::PipeLength.range();
+        assert!(!length.contains(0.0));
+        assert!(length.contains(1e-3));
+        assert!(length.contains(100_000.0));
+        assert!(!length.contains(100_000.1));
+        let h = ParamKind::PipeHeatTransfer.range();
+        assert!(h.contains(0.0));
+        assert!(!h.contains(1e30));
+        assert!(!h.contains(f64::NAN));
+        assert!(!h.contains(f64::INFINITY));
+        assert!(!PLANT_TEMP_K.contains(1e30));
+        assert!(AMBIENT_TEMP_K.contains(celsius_to_kelvin(-90.0)));
+        assert!(PLANT_TEMP_K.contains(173.15));
+        assert_eq!(AMBIENT_TEMP_K.to_string(), "[183.15, 333.15] K");
+    }
+
+    #[test]
+    fn ranges_read_as_intervals_with_units() {
+        assert_eq!(
+            ParamKind::PipeHeatTransfer.range().expected(),
+            "a number in [0, 10000] W/(m² K)"
+        );
+        assert_eq!(ParamKind::PipeLength.range().to_string(), "(0, 100000] m");
+        assert_eq!(
+            ParamKind::HeatCapacity.range().to_string(),
+            "[10000, 1e12] J/K"
+        );
+        assert_eq!(ParamKind::FrictionFactor.range().to_string(), "[0.001, 1]");
+    }
+
+    #[test]
+    fn the_ambient_and_set_point_ranges_lie_inside_the_plant_s() {
+        for inner in [AMBIENT_TEMP_K, SETPOINT_TEMP_K, PLANT_TEMP_K] {
+            assert!(STATE_TEMP_K.contains(inner.min) && STATE_TEMP_K.contains(inner.max));
+        }
+        assert!(PLANT_TEMP_K.contains(AMBIENT_TEMP_K.min));
+        assert!(PLANT_TEMP_K.contains(AMBIENT_TEMP_K.max));
+    }
+}
