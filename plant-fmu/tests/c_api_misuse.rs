@@ -13,7 +13,7 @@ mod common;
 use std::ffi::{c_char, CString};
 use std::ptr::{null, null_mut};
 
-use common::{assert_logged, try_instantiate, Fmu, Inst};
+use common::{assert_logged, default_starts, try_instantiate, Fmu, Inst};
 use plant_fmu::ffi::{
     fmi2CoSimulation, fmi2LastSuccessfulTime, fmi2ModelExchange,
     fmi2Status::{fmi2Discard, fmi2Error, fmi2OK, fmi2Warning},
@@ -221,7 +221,7 @@ fn parameter_and_start_values_are_checked() {
     let fmu = Fmu::paper();
     let inst = Inst::new(&fmu, fmi2CoSimulation);
     assert_eq!(inst.set_real(&fmu, "water.rho", 0.0), fmi2Error);
-    assert_logged(&inst, fmi2Error, &["water.rho", "> 0"]);
+    assert_logged(&inst, fmi2Error, &["water.rho", "[500, 2000] kg/m³"]);
     assert_eq!(inst.set_real(&fmu, "A.F.L", -40.0), fmi2Error);
     assert_logged(&inst, fmi2Error, &["A.F.L"]);
     assert_eq!(
@@ -233,6 +233,22 @@ fn parameter_and_start_values_are_checked() {
     assert_eq!(inst.set_real(&fmu, "B.T_S2_start", 5.0), fmi2Error);
     assert_logged(&inst, fmi2Error, &["B.T_S2_start", "plausible"]);
     assert_eq!(inst.set_real(&fmu, "HP.T_supply_min", 1e6), fmi2Error);
+    // Issue 8, item 7: implausible parameters and start values ran to a
+    // "result" of 4e20 K; each is refused, the value in its shortest form.
+    assert_eq!(inst.set_real(&fmu, "A.S2.h", 1e30), fmi2Error);
+    assert_logged(
+        &inst,
+        fmi2Error,
+        &["A.S2.h = 1e30 W/(m² K)", "[0, 10000] W/(m² K)", "unchanged"],
+    );
+    assert_eq!(inst.set_real(&fmu, "A.C", 1e-30), fmi2Error);
+    assert_logged(&inst, fmi2Error, &["A.C = 1e-30 J/K", "[10000, 1e12] J/K"]);
+    assert_eq!(inst.set_real(&fmu, "A.T_b_start", 1e30), fmi2Error);
+    assert_logged(
+        &inst,
+        fmi2Error,
+        &["A.T_b_start = 1e30 K", "[173.15, 473.15] K"],
+    );
     let mode = fmu.vr("HP.mode");
     // SAFETY: one value reference, one value.
     unsafe {
@@ -404,4 +420,30 @@ fn unsupported_functions_say_why() {
         assert_eq!(fmi2GetIntegerStatus(inst.c, 0, &mut 0), fmi2Discard);
         assert_eq!(fmi2GetStringStatus(inst.c, 0, &mut null()), fmi2Discard);
     }
+}
+
+/// Issue 8, item 7 (Model Exchange): an importer's implausible state is
+/// refused, naming the state, and nothing is set.
+#[test]
+fn implausible_model_exchange_states_are_refused() {
+    let fmu = Fmu::paper();
+    let inst = Inst::new(&fmu, fmi2ModelExchange);
+    inst.initialize();
+    let starts = default_starts(&fmu);
+    let n = starts.len();
+    let mut hot = starts.clone();
+    hot[3] = 1e30;
+    let mut x = vec![0.0; n];
+    // SAFETY: live component, arrays of length n.
+    unsafe {
+        assert_eq!(fmi2EnterContinuousTimeMode(inst.c), fmi2OK);
+        assert_eq!(fmi2SetContinuousStates(inst.c, hot.as_ptr(), n), fmi2Error);
+        assert_logged(
+            &inst,
+            fmi2Error,
+            &["A.T_b = 1e30 K", "[100, 600] K", "no state was set"],
+        );
+        assert_eq!(fmi2GetContinuousStates(inst.c, x.as_mut_ptr(), n), fmi2OK);
+    }
+    assert_eq!(x, starts);
 }

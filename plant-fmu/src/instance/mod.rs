@@ -23,7 +23,8 @@ mod values;
 
 use std::borrow::Cow;
 
-use models::{Inputs, ModelError, Network, Plant, StateLayout, Stepper};
+use models::limits::STATE_TEMP_K;
+use models::{Inputs, ModelError, Network, Num, Plant, StateLayout, Stepper};
 
 use crate::error::{Error, Warnings};
 use crate::variables::{self, InputSlot, Kind, Variable};
@@ -261,7 +262,9 @@ impl Instance {
         if let Some(stop) = stop_time_s {
             if !(stop.is_finite() && stop >= start_time_s) {
                 return Err(Error::new(format!(
-                    "stopTime = {stop}: expected a finite number >= startTime = {start_time_s}"
+                    "stopTime = {}: expected a finite number >= startTime = {}",
+                    Num(stop),
+                    Num(start_time_s)
                 )));
             }
         }
@@ -269,7 +272,8 @@ impl Instance {
         if let Some(tol) = tolerance {
             if !(tol.is_finite() && tol > 0.0) {
                 warnings.push(format!(
-                    "tolerance = {tol} is not a positive number; ignored (the plant is stepped exactly)"
+                    "tolerance = {} is not a positive number; ignored (the plant is stepped exactly)",
+                    Num(tol)
                 ));
             }
         }
@@ -339,22 +343,38 @@ impl Instance {
             || (current_time_s - time).abs() > TIME_TOLERANCE * time.abs().max(1.0)
         {
             return Err(Error::new(format!(
-                "currentCommunicationPoint = {current_time_s} does not match the FMU's time {time}"
+                "currentCommunicationPoint = {} does not match the FMU's time {}",
+                Num(current_time_s),
+                Num(time)
             )));
         }
         if !(step_s.is_finite() && step_s >= 0.0) {
             return Err(Error::new(format!(
-                "communicationStepSize = {step_s}: expected a finite number >= 0"
+                "communicationStepSize = {}: expected a finite number >= 0",
+                Num(step_s)
             )));
         }
         let plant = self
             .plant
             .as_ref()
             .ok_or_else(|| Error::new("the plant was not built at initialization"))?;
+        let mut x = self.core.x.clone();
         self.stepper
-            .step(plant, &mut self.core.x, &self.core.inputs, step_s)
-            .map_err(|err| Error::new(format!("the step from t = {time} s failed: {err}")))?;
-        self.core.time_s = current_time_s + step_s;
+            .step(plant, &mut x, &self.core.inputs, step_s)
+            .map_err(|err| {
+                Error::new(format!("the step from t = {} s failed: {err}", Num(time)))
+            })?;
+        let end = current_time_s + step_s;
+        self.check_states(&x).map_err(|why| {
+            Error::new(format!(
+                "the step from t = {} s to {} s gives {why}; the step is not taken (the FMU stays at t = {} s)",
+                Num(time),
+                Num(end),
+                Num(time)
+            ))
+        })?;
+        self.core.x = x;
+        self.core.time_s = end;
         Ok(())
     }
 
@@ -452,6 +472,22 @@ impl Instance {
         }
     }
 
+    /// The first state of `x` that is not a finite temperature in
+    /// [`STATE_TEMP_K`], as `<name> = <value> K, …`: the plant's own check
+    /// of its results (the exact solution stays within the inputs' and
+    /// start values' range, so a state outside is a numerical failure).
+    fn check_states(&self, x: &[f64]) -> Result<(), String> {
+        match x.iter().position(|&v| !STATE_TEMP_K.contains(v)) {
+            None => Ok(()),
+            Some(i) => Err(format!(
+                "{} = {} K, outside the plausible range {} of the plant's temperatures",
+                variables::state_name(&self.core.network, self.layout, i),
+                Num(x[i]),
+                STATE_TEMP_K
+            )),
+        }
+    }
+
     /// fmi2SetContinuousStates: all values must be finite (else nothing
     /// is set).
     pub fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), Error> {
@@ -468,6 +504,8 @@ impl Instance {
                 x[i]
             )));
         }
+        self.check_states(x)
+            .map_err(|why| Error::new(format!("states with {why}; no state was set")))?;
         self.core.x.copy_from_slice(x);
         Ok(())
     }
@@ -494,7 +532,14 @@ impl Instance {
         let plant = self.plant()?;
         let flows = plant.flows(&self.core.inputs);
         plant.derivatives(self.current_state(), &self.core.inputs, &flows, dx);
-        Ok(())
+        match dx.iter().position(|v| !v.is_finite()) {
+            None => Ok(()),
+            Some(i) => Err(Error::new(format!(
+                "der({}) = {}: the derivative is not a finite number",
+                variables::state_name(&self.core.network, self.layout, i),
+                dx[i]
+            ))),
+        }
     }
 
     /// fmi2GetEventIndicators: there are none.
@@ -560,5 +605,52 @@ fn input_value(inputs: &Inputs, slot: InputSlot) -> f64 {
         InputSlot::SupplyTempSet => inputs.supply_temp_set_k,
         InputSlot::ProducerFlowSet => inputs.producer_flow_set_kg_s,
         InputSlot::FlowRequest(i) => inputs.flow_requests_kg_s[i],
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn stepping() -> Instance {
+        let json = include_str!("../../../scenarios/networks/paper-3.json");
+        let network = Network::from_json(json).expect("valid network");
+        let mut instance = Instance::new(FmuKind::CoSimulation, network);
+        instance.setup_experiment(None, 0.0, None).expect("setup");
+        instance.enter_initialization_mode().expect("enter");
+        instance.exit_initialization_mode().expect("exit");
+        instance
+    }
+
+    /// Issue 8, item 7: a step that ends in an implausible or non-finite
+    /// state is an error naming the state, and the step is not taken.
+    #[test]
+    fn a_step_to_an_implausible_state_is_an_error_and_not_taken() {
+        for (bad, shown) in [
+            (1e4, "A.T_S1 = 9999."),
+            (f64::NAN, "state after step = non-finite"),
+        ] {
+            let mut instance = stepping();
+            instance.do_step(0.0, 900.0).expect("a plausible step");
+            // A state no physics can reach (as a numerical failure would
+            // leave it): the next step cannot bring it back in range.
+            instance.core.x[1] = bad;
+            let before = instance.core.x.clone();
+            let err = instance.do_step(900.0, 1.0).expect_err("implausible");
+            assert_eq!(err.status, crate::Status::Error);
+            assert!(err.message.contains(shown), "{}", err.message);
+            assert!(err.message.contains("from t = 900 s"), "{}", err.message);
+            assert_eq!(instance.time_s(), 900.0);
+            assert_eq!(instance.core.x[0], before[0]);
+        }
+        let mut instance = stepping();
+        instance.core.x[1] = 1e4;
+        let err = instance.do_step(0.0, 1.0).expect_err("implausible");
+        assert!(
+            err.message
+                .contains("outside the plausible range [100, 600] K"),
+            "{}",
+            err.message
+        );
     }
 }

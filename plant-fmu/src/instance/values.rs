@@ -2,19 +2,14 @@
 //! the checks of SPEC §2: every value is validated before any is applied,
 //! so a rejected batch changes nothing.
 
-use models::{Inputs, Quantities, Segment};
+use models::limits::{self, ParamKind, Range};
+use models::{Inputs, Num, Quantities, Segment};
 
 use super::{input_value, Instance, Machine, GET_STATES};
 use crate::error::{Error, Warnings};
 use crate::variables::{
-    self, BuildingParam, Derived, InputSlot, Kind, Param, PipeId, PipeParam, Unit, Variable,
+    self, BuildingParam, Derived, InputSlot, Kind, Param, PipeId, PipeParam, Variable,
 };
-
-/// Plausible temperatures for inputs, start values and temperature
-/// parameters [K] (−100 °C … 200 °C); outside, a value is a mistake.
-pub const TEMP_RANGE_K: (f64, f64) = (173.15, 473.15);
-/// Largest flow request accepted [kg/s]; above, a value is a mistake.
-pub const MAX_FLOW_REQUEST_KG_S: f64 = 1000.0;
 
 const SET_STATES: [Machine; 5] = [
     Machine::Instantiated,
@@ -130,7 +125,7 @@ impl Instance {
             }
             Kind::Start(_) => {
                 self.require_fixed(var)?;
-                check_temperature(name, value)
+                check_range(name, value, ParamKind::InitialTemperature.range())
             }
             Kind::State(_) | Kind::Derivative(_) | Kind::Derived(_) | Kind::Mode => {
                 Err(Error::new(format!(
@@ -149,27 +144,33 @@ impl Instance {
         warnings: &mut Warnings,
     ) -> Result<(), Error> {
         match slot {
-            InputSlot::AmbientTemp => check_temperature(name, value),
+            InputSlot::AmbientTemp => check_range(name, value, limits::AMBIENT_TEMP_K),
             InputSlot::SupplyTempSet => {
-                check_temperature(name, value)?;
+                check_range(name, value, limits::PLANT_TEMP_K)?;
                 let p = &self.core.network.producer;
                 if value < p.min_supply_temp_k || value > p.max_supply_temp_k {
                     warnings.push(format!(
-                        "{name} = {value} K is outside the producer's supply range [{}, {}] K; it is clamped",
-                        p.min_supply_temp_k, p.max_supply_temp_k
+                        "{name} = {} K is outside the producer's supply range [{}, {}] K; it is clamped",
+                        Num(value),
+                        Num(p.min_supply_temp_k),
+                        Num(p.max_supply_temp_k)
                     ));
                 }
                 Ok(())
             }
             InputSlot::ProducerFlowSet | InputSlot::FlowRequest(_) => {
-                if value > MAX_FLOW_REQUEST_KG_S {
+                let max = limits::FLOW_KG_S.max;
+                if value > max {
                     return Err(Error::new(format!(
-                        "{name} = {value} kg/s: expected at most {MAX_FLOW_REQUEST_KG_S} kg/s; the value is unchanged"
+                        "{name} = {} kg/s: expected at most {} kg/s; the value is unchanged",
+                        Num(value),
+                        Num(max)
                     )));
                 }
                 if value < 0.0 {
                     warnings.push(format!(
-                        "{name} = {value} kg/s is negative; the flow is clamped to 0"
+                        "{name} = {} kg/s is negative; the flow is clamped to 0",
+                        Num(value)
                     ));
                 }
                 Ok(())
@@ -276,45 +277,53 @@ fn wrong_type(var: &Variable, asked: &str, actual: &str) -> Error {
     ))
 }
 
-/// A temperature must lie in [`TEMP_RANGE_K`].
-fn check_temperature(name: &str, value: f64) -> Result<(), Error> {
-    let (lo, hi) = TEMP_RANGE_K;
-    if (lo..=hi).contains(&value) {
+/// `value` must lie in `range`; the error names the variable, the value
+/// and the range.
+fn check_range(name: &str, value: f64, range: Range) -> Result<(), Error> {
+    if range.contains(value) {
         Ok(())
     } else {
+        let space = if range.unit.is_empty() { "" } else { " " };
         Err(Error::new(format!(
-            "{name} = {value} K is not a plausible temperature: expected {lo} to {hi} K; the value is unchanged"
+            "{name} = {}{space}{}: expected {} (a plausible value); the value is unchanged",
+            Num(value),
+            range.unit,
+            range.expected()
         )))
     }
 }
 
-/// Parameters are finite and positive (or non-negative where the
-/// parameter may be zero); temperature parameters are plausible.
+/// A parameter must lie in the plausible range of its kind, the range
+/// `models::Network::validate` checks too.
 pub(crate) fn check_param(name: &str, param: Param, value: f64) -> Result<(), Error> {
-    let ok = if param.may_be_zero() {
-        value.is_finite() && value >= 0.0
-    } else {
-        value.is_finite() && value > 0.0
-    };
-    if !ok {
-        let expected = if param.may_be_zero() { ">= 0" } else { "> 0" };
-        return Err(Error::new(format!(
-            "{name} = {value}: expected a finite number {expected}; the value is unchanged"
-        )));
-    }
-    if param_unit(param) == Unit::Kelvin {
-        check_temperature(name, value)?;
-    }
-    Ok(())
+    check_range(name, value, param_kind(param).range())
 }
 
-fn param_unit(param: Param) -> Unit {
+/// The kind of a parameter, which gives its range.
+pub(crate) fn param_kind(param: Param) -> ParamKind {
     match param {
+        Param::Density => ParamKind::Density,
+        Param::SpecificHeat => ParamKind::SpecificHeat,
+        Param::FrictionFactor => ParamKind::FrictionFactor,
+        Param::ProducerMaxFlow => ParamKind::ProducerMaxFlow,
         Param::ProducerMinTemp
         | Param::ProducerMaxTemp
         | Param::NominalSupplyTemp
-        | Param::ReturnTempSetpoint => Unit::Kelvin,
-        _ => Unit::One,
+        | Param::ReturnTempSetpoint => ParamKind::Temperature,
+        Param::TempGain | Param::FlowGain => ParamKind::ReactiveGain,
+        Param::TimeConstant => ParamKind::TimeConstant,
+        Param::NominalFlow | Param::NominalBypassFlow => ParamKind::NominalFlow,
+        Param::Building(_, bp) => match bp {
+            BuildingParam::HeatCapacity => ParamKind::HeatCapacity,
+            BuildingParam::EnvelopeArea => ParamKind::EnvelopeArea,
+            BuildingParam::EnvelopeCoefficient => ParamKind::EnvelopeCoefficient,
+            BuildingParam::MaxDifferentialPressure => ParamKind::DifferentialPressure,
+        },
+        Param::Pipe(_, pp) => match pp {
+            PipeParam::Length => ParamKind::PipeLength,
+            PipeParam::Diameter => ParamKind::PipeDiameter,
+            PipeParam::HeatTransfer => ParamKind::PipeHeatTransfer,
+        },
     }
 }
 
@@ -415,7 +424,7 @@ mod tests {
     }
 
     #[test]
-    fn parameter_checks_follow_may_be_zero_and_temperature_ranges() {
+    fn parameter_checks_follow_the_plausible_ranges() {
         assert!(check_param("HP.K_T", Param::TempGain, 0.0).is_ok());
         assert!(check_param("water.rho", Param::Density, 0.0).is_err());
         assert!(check_param("water.rho", Param::Density, f64::NAN).is_err());
@@ -423,5 +432,42 @@ mod tests {
         let err = check_param("HP.T_nominal", Param::NominalSupplyTemp, 1000.0)
             .expect_err("implausible temperature");
         assert!(err.message.contains("HP.T_nominal"), "{}", err.message);
+        let id = PipeId::Building(0, Segment::S2);
+        let err = check_param("A.S2.h", Param::Pipe(id, PipeParam::HeatTransfer), 1e30)
+            .expect_err("implausible coefficient");
+        assert_eq!(
+            err.message,
+            "A.S2.h = 1e30 W/(m² K): expected a number in [0, 10000] W/(m² K) (a plausible value); the value is unchanged"
+        );
+    }
+
+    /// The FMU accepts a parameter exactly when the network file would:
+    /// one range per kind, shared with `Network::validate`.
+    #[test]
+    fn the_fmu_and_the_network_file_accept_the_same_values() {
+        let json = include_str!("../../../scenarios/networks/paper-3.json");
+        let network = Network::from_json(json).expect("valid network");
+        for var in variables::variables(&network) {
+            let Kind::Param(p) = var.kind else { continue };
+            let range = param_kind(p).range();
+            let outside = [range.min - 1.0, range.max * (1.0 + 1e-12), -1e30, 1e30];
+            for value in [range.min, range.max, (range.min + range.max) / 2.0]
+                .into_iter()
+                .chain(outside)
+            {
+                let mut changed = network.clone();
+                p.set(&mut changed, value);
+                let file = match changed.validate() {
+                    Err(ModelError::Invalid { field, .. }) => field != network_field(p),
+                    other => other.is_ok(),
+                };
+                let fmu = check_param(&var.name, p, value).is_ok();
+                // The supply limits must also stay ordered in a file.
+                let ordered = !matches!(p, Param::ProducerMinTemp | Param::ProducerMaxTemp);
+                if ordered || !fmu {
+                    assert_eq!(fmu, file, "{} = {value}", var.name);
+                }
+            }
+        }
     }
 }
