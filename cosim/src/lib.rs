@@ -17,6 +17,8 @@ pub mod simulate;
 mod solve;
 
 pub use output::{BuildingMetrics, Metrics, RunStatus, RunSummary};
-pub use run::{default_out_dir, run_scenario, RunError, RunOptions, DEFAULT_SCENARIO};
+pub use run::{
+    default_out_dir, run_scenario, run_with_controller, RunError, RunOptions, DEFAULT_SCENARIO,
+};
 pub use scenario::{Scenario, ScenarioError};
-pub use solve::{solve_instance, SolveError, SolveReport};
+pub use solve::{solve_instance, SolveError, SolveReport, MAX_INSTANCE_FILE_BYTES};

@@ -2,8 +2,8 @@
 //!
 //! `dhn fmu [--network FILE] --out PATH [--library PATH]` packs the plant
 //! FMU of a network; `dhn run [SCENARIO.json] [--out DIR] [--quiet] [--fmu
-//! FILE] [--cmpc-gap]` runs a closed-loop scenario (by default the paper's
-//! 24 h DMPC day, `scenarios/paper/dmpc-24h.json`).
+//! FILE] [--cmpc-gap] [--max-steps N]` runs a closed-loop scenario (by
+//! default the paper's 24 h DMPC day, `scenarios/paper/dmpc-24h.json`).
 //! `dhn simulate FMU --stop-time S --step H [--input FILE.csv] [--start
 //! NAME=VALUE]... [--out FILE.csv]` runs any FMI 2.0 Co-Simulation FMU at
 //! a fixed step.
@@ -69,6 +69,10 @@ enum Command {
         /// centralized NLP per step).
         #[arg(long)]
         cmpc_gap: bool,
+        /// Allow a run of up to N steps (default 100000); a scenario asking
+        /// for more is refused before anything is written.
+        #[arg(long, value_name = "N")]
+        max_steps: Option<usize>,
     },
     /// Solve one building NMPC problem given as a JSON instance (as written
     /// by `dhn run --dump-instances`) and print the solution, status,
@@ -131,6 +135,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             fmu,
             dump_instances,
             cmpc_gap,
+            max_steps,
         } => {
             if scenario.as_os_str() == cosim::DEFAULT_SCENARIO && !scenario.is_file() {
                 anyhow::bail!(
@@ -146,6 +151,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 quiet,
                 dump_instances,
                 cmpc_gap,
+                max_steps,
             };
             let summary = cosim::run_scenario(&scenario, &out, &options)?;
             if !quiet {
@@ -153,7 +159,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                     "{}: {} steps of {} s; results in {}",
                     scenario.display(),
                     summary.steps_done,
-                    summary.sample_time_s,
+                    models::Num(summary.sample_time_s),
                     out.display()
                 );
             }

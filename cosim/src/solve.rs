@@ -64,12 +64,20 @@ pub struct SolveReport {
     pub solve_time_s: f64,
 }
 
-/// Reads, solves and reports the instance in `path`.
+/// The most an instance file may hold: 16 MiB (`--dump-instances` writes
+/// a few kB per problem).
+pub const MAX_INSTANCE_FILE_BYTES: u64 = 16 * models::file::MIB;
+
+/// Reads (a regular file of at most [`MAX_INSTANCE_FILE_BYTES`]), solves
+/// and reports the instance in `path`.
 pub fn solve_instance(path: &Path) -> Result<SolveReport, SolveError> {
-    let text = std::fs::read_to_string(path).map_err(|source| SolveError::Read {
-        path: path.to_owned(),
-        source,
-    })?;
+    let text =
+        models::file::read_bounded_text(path, MAX_INSTANCE_FILE_BYTES).map_err(|source| {
+            SolveError::Read {
+                path: path.to_owned(),
+                source,
+            }
+        })?;
     let json_error = |err: serde_json::Error| SolveError::Json {
         path: path.to_owned(),
         line: err.line(),

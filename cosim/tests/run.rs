@@ -9,10 +9,10 @@
 use std::fs;
 use std::path::{Path, PathBuf};
 
-use cosim::Scenario;
+use cosim::{RunError, RunOptions, Scenario};
 
 mod common;
-use common::{dhn, load_error, repo, text};
+use common::{dhn, error_chain, load_error, packed_fmu, repo, text, twisted_open_loop};
 
 fn open_loop_24h() -> PathBuf {
     repo().join("scenarios/open-loop/24h.json")
@@ -126,21 +126,24 @@ fn open_loop_24h_writes_every_output_and_identical_results_twice() {
 #[test]
 fn a_plant_error_midway_keeps_the_results_so_far_and_fails() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    // An absurd 5000 °C supply set-point from 3 h on: the plant rejects it.
-    let path = scenario_with(tmp.path(), |s| {
-        s["controller"]["supply_temp_c"] =
-            serde_json::json!({"kind": "schedule", "points": [[0, 70], [10800, 5000]]});
+    let scenario = Scenario::load(&open_loop_24h()).expect("valid");
+    // An absurd 5000 °C supply set-point from 3 h on: the scenario would
+    // refuse it at load, so a controller asks for it, and the plant rejects it.
+    let controller = twisted_open_loop(&scenario, "absurd", |m, decision| {
+        if m.time_s >= 10_800.0 {
+            decision.supply_temp_set_k = 5273.15;
+        }
     });
     let out = tmp.path().join("out");
-    let run = dhn(&[
-        "run",
-        path.to_str().expect("UTF-8"),
-        "--out",
-        out.to_str().expect("UTF-8"),
-        "--quiet",
-    ]);
-    let stderr = text(&run.stderr);
-    assert!(!run.status.success(), "the run must fail");
+    let options = RunOptions {
+        fmu: Some(packed_fmu(tmp.path())),
+        quiet: true,
+        ..RunOptions::default()
+    };
+    let err = cosim::run_with_controller(&scenario, controller, &out, &options)
+        .expect_err("the run must fail");
+    let stderr = error_chain(&err);
+    assert!(matches!(err, RunError::Failed { .. }), "{stderr}");
     assert!(stderr.contains("12 of 96 steps"), "{stderr}");
     assert!(stderr.contains("t = 10800 s"), "{stderr}");
     assert!(
@@ -164,6 +167,25 @@ fn a_plant_error_midway_keeps_the_results_so_far_and_fails() {
     let error = s["error"].as_str().expect("error text");
     assert!(error.contains("HP.T_supply_set"), "{error}");
     assert!(out.join("temperatures.png").is_file(), "plots of what ran");
+}
+
+/// Issue 8, item 5: the absurd set-point in the scenario itself is refused
+/// at load, naming the field and the value, before anything runs.
+#[test]
+fn an_absurd_open_loop_set_point_is_refused_at_load() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let path = scenario_with(tmp.path(), |s| {
+        s["controller"]["supply_temp_c"] =
+            serde_json::json!({"kind": "schedule", "points": [[0, 70], [10800, 5000]]});
+    });
+    let message = load_error(&path);
+    assert!(
+        message.ends_with(
+            "scenario.json: `controller.supply_temp_c.points[1]` = [10800, 5000]: \
+             expected a water temperature in [-100, 200] °C"
+        ),
+        "{message}"
+    );
 }
 
 #[test]

@@ -22,7 +22,7 @@ use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 use controller::{termination_code, CentralizedProblem, ControllerError, Decision, Measurement};
-use models::{Segment, StateLayout};
+use models::{Num, Segment, StateLayout};
 
 use crate::fmi::{Causality, FmiError, Fmu, Instance, VariableType};
 use crate::output::metrics::{self, BuildingSeries};
@@ -32,7 +32,7 @@ use crate::output::{
     AdmmLog, AdmmStep, AdmmSummary, CsvLog, OutputError, Progress, RunStatus, RunSummary,
     TimingSummary,
 };
-use crate::scenario::{BuiltController, Scenario, ScenarioError};
+use crate::scenario::{BuiltController, Limits, Scenario, ScenarioError, DEFAULT_MAX_STEPS};
 use fmu_pack::PackageError;
 
 mod record;
@@ -61,6 +61,9 @@ pub struct RunOptions {
     /// plan's centralized cost (`ctrl.cmpc_gap`, `ctrl.cmpc_status`).
     /// Slow: one centralized NLP per step.
     pub cmpc_gap: bool,
+    /// The most steps the run may take (`None`: [`DEFAULT_MAX_STEPS`]);
+    /// a longer scenario is refused before anything is written.
+    pub max_steps: Option<usize>,
 }
 
 /// The diagnostics [`RunOptions::cmpc_gap`] adds to `results.csv`.
@@ -133,7 +136,7 @@ pub enum Failure {
         expected: String,
     },
     /// The controller could not decide.
-    #[error("controller `{controller}` failed at t = {time_s} s")]
+    #[error("controller `{controller}` failed at t = {} s", Num(*time_s))]
     Controller {
         /// Its name.
         controller: String,
@@ -144,7 +147,10 @@ pub enum Failure {
         source: ControllerError,
     },
     /// The controller's decision cannot be applied.
-    #[error("controller `{controller}` at t = {time_s} s: {what}; the decision was not applied")]
+    #[error(
+        "controller `{controller}` at t = {} s: {what}; the decision was not applied",
+        Num(*time_s)
+    )]
     Decision {
         /// Its name.
         controller: String,
@@ -193,8 +199,24 @@ pub fn run_scenario(
     out_dir: &Path,
     options: &RunOptions,
 ) -> Result<RunSummary, RunError> {
-    let scenario = Scenario::load(path)?;
-    let mut controller = scenario.build_controller()?;
+    let limits = Limits {
+        max_steps: options.max_steps.unwrap_or(DEFAULT_MAX_STEPS),
+    };
+    let scenario = Scenario::load_with(path, &limits)?;
+    let controller = scenario.build_controller()?;
+    run_with_controller(&scenario, controller, out_dir, options)
+}
+
+/// Runs a loaded scenario with the given controller (the scenario's own,
+/// [`Scenario::build_controller`], or one of the caller's), writing its
+/// outputs into `out_dir` (created). A run that fails after it has started
+/// returns [`RunError::Failed`], the outputs up to the failure written.
+pub fn run_with_controller(
+    scenario: &Scenario,
+    mut controller: BuiltController,
+    out_dir: &Path,
+    options: &RunOptions,
+) -> Result<RunSummary, RunError> {
     if options.cmpc_gap && controller.dmpc().is_none() {
         return Err(RunError::CmpcGap {
             controller: controller.as_controller().name().to_owned(),
@@ -209,7 +231,7 @@ pub fn run_scenario(
     record.admm_limit = controller.dmpc().map(|d| d.tuning().admm.max_iterations);
     let mut progress = Progress::new(scenario.steps, options.quiet);
     let outcome = simulate(
-        &scenario,
+        scenario,
         out_dir,
         options,
         &mut controller,
@@ -219,7 +241,7 @@ pub fn run_scenario(
     progress.finish();
     let mut failure = outcome.err();
     if scenario.plots && !record.points.is_empty() {
-        if let Err(e) = draw_plots(&scenario, &record, out_dir) {
+        if let Err(e) = draw_plots(scenario, &record, out_dir) {
             match failure {
                 None => failure = Some(e.into()),
                 Some(_) => record.warn(format!("plots: {e}")),
@@ -227,7 +249,7 @@ pub fn run_scenario(
         }
     }
     let summary = record.summary(
-        &scenario,
+        scenario,
         failure.as_ref().map(|f| error_chain(f)),
         started.elapsed().as_secs_f64(),
     );
@@ -340,7 +362,7 @@ fn simulate(
     let mut y = vec![0.0; output_vrs.len()];
     let read = |instance: &mut Instance, y: &mut [f64], t: f64| {
         fmi(
-            || format!("cannot read the plant's outputs at t = {t} s"),
+            || format!("cannot read the plant's outputs at t = {} s", Num(t)),
             instance.get_real(&output_vrs, y),
         )
     };
@@ -405,7 +427,7 @@ fn simulate(
                         .diagnostics
                         .extend([gap.relative_gap, termination_code(&gap.termination)]),
                     Err(why) => {
-                        let line = format!("t = {t} s: CMPC oracle: {why}");
+                        let line = format!("t = {} s: CMPC oracle: {why}", Num(t));
                         progress.println(&format!("dhn: warning: {line}"));
                         record.warn(line);
                         decision.diagnostics.extend([f64::NAN, f64::NAN]);
@@ -426,7 +448,7 @@ fn simulate(
         if let Err(source) = set {
             results.write_row(&row(t, &y, None))?;
             return Err(Failure::Fmi {
-                context: format!("the plant rejected the inputs at t = {t} s"),
+                context: format!("the plant rejected the inputs at t = {} s", Num(t)),
                 source,
             });
         }
@@ -434,7 +456,13 @@ fn simulate(
         let stepped = instance.do_step(t, scenario.sample_time_s);
         collect_warnings(&mut instance, t, record, progress);
         fmi(
-            || format!("fmi2DoStep({t}, {}) failed", scenario.sample_time_s),
+            || {
+                format!(
+                    "fmi2DoStep({}, {}) failed",
+                    Num(t),
+                    Num(scenario.sample_time_s)
+                )
+            },
             stepped,
         )?;
         let t_next = scenario.time_s(k + 1);
@@ -495,7 +523,7 @@ fn initialize(
 /// Moves the FMU's warnings into the record and onto stderr.
 fn collect_warnings(instance: &mut Instance, t: f64, record: &mut Record, progress: &Progress) {
     for warning in instance.take_warnings() {
-        let line = format!("t = {t} s: {warning}");
+        let line = format!("t = {} s: {warning}", Num(t));
         progress.println(&format!("dhn: warning: {line}"));
         record.warn(line);
     }

@@ -17,26 +17,28 @@
 //! bad value and what was expected. Temperatures are °C in the file
 //! (fields ending in `_c`) and K from [`Scenario`] on.
 
+mod bounds;
 mod controller;
 mod signal;
+mod steps;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use ::controller::{OpenLoop, Profile};
-use models::{celsius_to_kelvin, Network, ProducerMode};
+use models::{Network, Num, ProducerMode};
 use serde::Deserialize;
 
+pub use bounds::Bounds;
 pub use controller::{
     BuiltController, ControllerConfig, ControllerSpec, DecMpcSpec, DmpcSpec, OpenLoopSpec,
 };
-pub use signal::{PerBuilding, Signal};
+pub use signal::{PerBuilding, Signal, MAX_PROFILE_CSV_BYTES};
+pub use steps::{Limits, DEFAULT_MAX_STEPS, MAX_EXACT_STEPS};
 
-/// Relative tolerance on duration / T_s being an integer.
-const STEP_COUNT_TOLERANCE: f64 = 1e-9;
-
-/// Plausible temperatures in a scenario [°C]: the plant FMU's range.
-const TEMP_RANGE_C: (f64, f64) = (-100.0, 200.0);
+/// The most a scenario file may hold: 16 MiB (scenarios are a few kB;
+/// long series belong in CSV profiles).
+pub const MAX_SCENARIO_FILE_BYTES: u64 = 16 * models::file::MIB;
 
 /// Why a scenario cannot be loaded.
 #[derive(Debug, thiserror::Error)]
@@ -74,6 +76,26 @@ pub enum ScenarioError {
         value: String,
         /// What a valid value looks like.
         expected: String,
+    },
+    /// The scenario asks for more steps than allowed.
+    #[error(
+        "{}: `duration_s` = {} with `sample_time_s` = {} is {} steps: expected at most {max_steps} (run with `dhn run --max-steps N` to allow more)",
+        file.display(),
+        Num(*duration_s),
+        Num(*sample_time_s),
+        Num(*steps)
+    )]
+    TooManySteps {
+        /// The file.
+        file: PathBuf,
+        /// Its duration [s].
+        duration_s: f64,
+        /// Its T_s [s].
+        sample_time_s: f64,
+        /// duration / T_s.
+        steps: f64,
+        /// The limit.
+        max_steps: usize,
     },
     /// A profile cannot be used.
     #[error("{}: `{field}`: {message}", file.display())]
@@ -237,24 +259,39 @@ pub struct Scenario {
 }
 
 impl Scenario {
-    /// Reads, parses and checks the scenario file at `path`.
+    /// Reads, parses and checks the scenario file at `path`, within the
+    /// default [`Limits`].
     pub fn load(path: &Path) -> Result<Scenario, ScenarioError> {
-        let text = std::fs::read_to_string(path).map_err(|source| ScenarioError::Read {
-            file: path.to_owned(),
-            source,
-        })?;
+        Scenario::load_with(path, &Limits::default())
+    }
+
+    /// Reads (a regular file of at most [`MAX_SCENARIO_FILE_BYTES`]),
+    /// parses and checks the scenario file at `path`, within `limits`.
+    pub fn load_with(path: &Path, limits: &Limits) -> Result<Scenario, ScenarioError> {
+        let text =
+            models::file::read_bounded_text(path, MAX_SCENARIO_FILE_BYTES).map_err(|source| {
+                ScenarioError::Read {
+                    file: path.to_owned(),
+                    source,
+                }
+            })?;
         let file = parse(path, &text)?;
-        Scenario::from_file(path, file)
+        Scenario::from_file(path, file, limits)
     }
 
     /// Checks a parsed scenario file (`path` is where it was read, for
-    /// relative paths and errors).
-    pub fn from_file(path: &Path, file: ScenarioFile) -> Result<Scenario, ScenarioError> {
+    /// relative paths and errors) within `limits`: every value, and every
+    /// value each profile can take, in its plausible range ([`Bounds`]).
+    pub fn from_file(
+        path: &Path,
+        file: ScenarioFile,
+        limits: &Limits,
+    ) -> Result<Scenario, ScenarioError> {
         let dir = path.parent().unwrap_or(Path::new("."));
         let invalid = |field: &str, value: f64, expected: &str| ScenarioError::Invalid {
             file: path.to_owned(),
             field: field.to_owned(),
-            value: value.to_string(),
+            value: Num(value).to_string(),
             expected: expected.to_owned(),
         };
         let positive = |field: &str, value: f64| {
@@ -264,37 +301,18 @@ impl Scenario {
                 Err(invalid(field, value, "a number of seconds > 0"))
             }
         };
-        let temperature = |field: &str, value: f64| {
-            if value.is_finite() && (TEMP_RANGE_C.0..=TEMP_RANGE_C.1).contains(&value) {
-                Ok(celsius_to_kelvin(value))
+        let within = |field: &str, value: f64, bounds: Bounds| {
+            if bounds.contains(value) {
+                Ok(bounds.to_si(value))
             } else {
-                Err(invalid(
-                    field,
-                    value,
-                    &format!(
-                        "a temperature from {} to {} °C",
-                        TEMP_RANGE_C.0, TEMP_RANGE_C.1
-                    ),
-                ))
+                Err(invalid(field, value, &bounds.expected()))
             }
         };
+        let temperature = |field: &str, value: f64| within(field, value, Bounds::WATER);
 
         let duration_s = positive("duration_s", file.duration_s)?;
         let sample_time_s = positive("sample_time_s", file.sample_time_s)?;
-        let ratio = duration_s / sample_time_s;
-        let steps = ratio.round();
-        if steps < 1.0 || (ratio - steps).abs() > STEP_COUNT_TOLERANCE * ratio {
-            return Err(ScenarioError::Invalid {
-                file: path.to_owned(),
-                field: "sample_time_s".to_owned(),
-                value: sample_time_s.to_string(),
-                expected: format!(
-                    "a step that divides duration_s = {duration_s} exactly (duration_s / sample_time_s = {ratio} is not an integer)"
-                ),
-            });
-        }
-        // A whole number ≥ 1 well inside usize (checked above).
-        let steps = steps as usize;
+        let steps = steps::step_count(path, duration_s, sample_time_s, limits)?;
 
         let network_path = dir.join(&file.network);
         if !network_path.is_file() {
@@ -342,32 +360,25 @@ impl Scenario {
                 "producer.initial_supply_temp_c",
                 file.producer.initial_supply_temp_c,
             )?,
-            initial_flow_kg_s: {
-                let flow = file.producer.initial_flow_kg_s;
-                if flow.is_finite() && flow >= 0.0 {
-                    flow
-                } else {
-                    return Err(invalid(
-                        "producer.initial_flow_kg_s",
-                        flow,
-                        "a flow ≥ 0 kg/s",
-                    ));
-                }
-            },
+            initial_flow_kg_s: within(
+                "producer.initial_flow_kg_s",
+                file.producer.initial_flow_kg_s,
+                Bounds::FLOW,
+            )?,
         };
 
-        let kelvin = |signal: &Signal, field: &str| {
+        let kelvin = |signal: &Signal, field: &str, bounds: Bounds| {
             signal
-                .to_profile(path, dir, field)
-                .map(|p| p.map_values(celsius_to_kelvin))
+                .to_profile(path, dir, field, &bounds)
+                .map(|p| p.map_values(|v| bounds.to_si(v)))
         };
-        let ambient_k = kelvin(&file.ambient_c, "ambient_c")?;
-        let default_setpoint_k = kelvin(&file.setpoint_c, "setpoint_c")?;
+        let ambient_k = kelvin(&file.ambient_c, "ambient_c", Bounds::AMBIENT)?;
+        let default_setpoint_k = kelvin(&file.setpoint_c, "setpoint_c", Bounds::SETPOINT)?;
         signal::check_names(&file.setpoints_c, &names, path, "setpoints_c")?;
         let setpoints_k = names
             .iter()
             .map(|name| match file.setpoints_c.get(name) {
-                Some(signal) => kelvin(signal, &format!("setpoints_c.{name}")),
+                Some(signal) => kelvin(signal, &format!("setpoints_c.{name}"), Bounds::SETPOINT),
                 None => Ok(default_setpoint_k.clone()),
             })
             .collect::<Result<Vec<_>, _>>()?;
@@ -390,15 +401,20 @@ impl Scenario {
                                 format!("controller.flow_requests_kg_s.{name}")
                             }
                         };
-                        signal.to_profile(path, dir, &field)
+                        signal.to_profile(path, dir, &field, &Bounds::FLOW)
                     })
                     .collect::<Result<Vec<_>, _>>()?;
                 ControllerConfig::OpenLoop(OpenLoop {
-                    supply_temp_k: kelvin(supply_temp_c, "controller.supply_temp_c")?,
+                    supply_temp_k: kelvin(
+                        supply_temp_c,
+                        "controller.supply_temp_c",
+                        Bounds::WATER,
+                    )?,
                     producer_flow_kg_s: producer_flow_kg_s.to_profile(
                         path,
                         dir,
                         "controller.producer_flow_kg_s",
+                        &Bounds::FLOW,
                     )?,
                     flow_requests_kg_s,
                 })

@@ -9,7 +9,12 @@ use controller::Profile;
 use serde::de::DeserializeOwned;
 use serde::{Deserialize, Deserializer};
 
+use super::bounds::Bounds;
 use super::ScenarioError;
+
+/// The most a profile CSV file may hold: 64 MiB (some three million rows;
+/// a year of one-minute samples is about 10 MiB).
+pub const MAX_PROFILE_CSV_BYTES: u64 = 64 * models::file::MIB;
 
 /// A signal of time as written in a scenario file, in the unit its field
 /// names (`_c`: °C, `_kg_s`: kg/s).
@@ -57,12 +62,14 @@ fn default_time_column() -> String {
 
 impl Signal {
     /// The signal as a validated profile in the file's unit, a CSV file
-    /// read relative to `dir`; `scenario` and `field` name it in errors.
+    /// read relative to `dir`, every value it can take within `bounds`;
+    /// `scenario` and `field` name it in errors.
     pub fn to_profile(
         &self,
         scenario: &Path,
         dir: &Path,
         field: &str,
+        bounds: &Bounds,
     ) -> Result<Profile, ScenarioError> {
         let profile = match self {
             Signal::Constant { value } => Profile::Constant { value: *value },
@@ -83,7 +90,7 @@ impl Signal {
                 time_column,
                 value_column,
             } => Profile::Schedule {
-                points: read_series(&dir.join(file), time_column, value_column).map_err(
+                points: read_series(&dir.join(file), time_column, value_column, bounds).map_err(
                     |message| ScenarioError::Profile {
                         file: scenario.to_owned(),
                         field: format!("{field}.file"),
@@ -92,6 +99,14 @@ impl Signal {
                 )?,
             },
         };
+        bounds
+            .check_profile(&profile)
+            .map_err(|(sub, value)| ScenarioError::Invalid {
+                file: scenario.to_owned(),
+                field: format!("{field}.{sub}"),
+                value,
+                expected: bounds.expected(),
+            })?;
         profile.validate().map_err(|err| ScenarioError::Profile {
             file: scenario.to_owned(),
             field: field.to_owned(),
@@ -101,15 +116,19 @@ impl Signal {
     }
 }
 
-/// The (time, value) rows of two columns of a CSV file with a header.
+/// The (time, value) rows of two columns of a CSV file with a header (a
+/// regular file of at most [`MAX_PROFILE_CSV_BYTES`]), every value within
+/// `bounds`.
 fn read_series(
     path: &Path,
     time_column: &str,
     value_column: &str,
+    bounds: &Bounds,
 ) -> Result<Vec<(f64, f64)>, String> {
     let shown = path.display();
-    let mut reader =
-        csv::Reader::from_path(path).map_err(|e| format!("cannot read {shown}: {e}"))?;
+    let bytes = models::file::read_bounded(path, MAX_PROFILE_CSV_BYTES)
+        .map_err(|e| format!("cannot read {shown}: {e}"))?;
+    let mut reader = csv::Reader::from_reader(bytes.as_slice());
     let headers = reader
         .headers()
         .map_err(|e| format!("{shown}: {e}"))?
@@ -143,7 +162,15 @@ fn read_series(
                     format!("{shown}: line {line}, column `{name}` = {text:?}: expected a finite number")
                 })
         };
-        points.push((number(t_col, time_column)?, number(v_col, value_column)?));
+        let (t, v) = (number(t_col, time_column)?, number(v_col, value_column)?);
+        if !bounds.contains(v) {
+            return Err(format!(
+                "{shown}: line {line}, column `{value_column}` = {}: expected {}",
+                models::Num(v),
+                bounds.expected()
+            ));
+        }
+        points.push((t, v));
     }
     if points.is_empty() {
         return Err(format!("{shown}: no data rows: expected at least one"));

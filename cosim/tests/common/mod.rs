@@ -1,9 +1,16 @@
 //! Helpers of the end-to-end tests: the repository, the plant library
-//! next to the test binaries, and the `dhn` binary.
+//! next to the test binaries, and the `dhn` binary, run under resource
+//! limits ([`limited`]).
 #![allow(dead_code)]
 
+pub mod limited;
+
 use std::path::{Path, PathBuf};
-use std::process::{Command, Output};
+use std::process::Output;
+
+use controller::{Controller, ControllerError, Decision, Measurement, OpenLoop};
+use cosim::scenario::{BuiltController, ControllerConfig};
+use cosim::Scenario;
 
 pub fn repo() -> PathBuf {
     Path::new(env!("CARGO_MANIFEST_DIR")).join("..")
@@ -29,12 +36,9 @@ pub fn plant_library() -> PathBuf {
     path
 }
 
+/// `dhn` with `args` under the default [`limited::Limits`].
 pub fn dhn(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_dhn"))
-        .args(args)
-        .env(fmu_pack::PLANT_LIBRARY_ENV, plant_library())
-        .output()
-        .expect("dhn runs")
+    limited::run_limited(args, &limited::Limits::default())
 }
 
 pub fn text(bytes: &[u8]) -> String {
@@ -67,11 +71,68 @@ pub fn scenario_copy(
 /// The whole error chain of loading an invalid scenario.
 pub fn load_error(path: &Path) -> String {
     let err: cosim::ScenarioError = cosim::Scenario::load(path).expect_err("an invalid scenario");
+    error_chain(&err)
+}
+
+/// An error and its sources, joined by `: ` as `dhn` prints them.
+pub fn error_chain(err: &dyn std::error::Error) -> String {
     let mut message = err.to_string();
-    let mut source = std::error::Error::source(&err);
+    let mut source = err.source();
     while let Some(s) = source {
         message.push_str(&format!(": {s}"));
         source = s.source();
     }
     message
+}
+
+/// The plant FMU of the paper network, packed into `dir`.
+pub fn packed_fmu(dir: &Path) -> PathBuf {
+    let fmu = dir.join("plant.fmu");
+    fmu_pack::write_fmu(
+        &repo().join("scenarios/networks/paper-3.json"),
+        &fmu,
+        Some(&plant_library()),
+    )
+    .expect("packs");
+    fmu
+}
+
+/// An open-loop scenario's own controller, each decision then passed
+/// through `twist` (to ask the plant what the scenario would refuse, or to
+/// panic), named `name`.
+pub fn twisted_open_loop(
+    scenario: &Scenario,
+    name: &'static str,
+    twist: impl FnMut(&Measurement, &mut Decision) + 'static,
+) -> BuiltController {
+    let ControllerConfig::OpenLoop(open_loop) = scenario.controller.clone() else {
+        panic!("an open-loop scenario");
+    };
+    BuiltController::Boxed(Box::new(Twisted {
+        open_loop,
+        name,
+        twist,
+    }))
+}
+
+struct Twisted<F> {
+    open_loop: OpenLoop,
+    name: &'static str,
+    twist: F,
+}
+
+impl<F: FnMut(&Measurement, &mut Decision)> Controller for Twisted<F> {
+    fn name(&self) -> &str {
+        self.name
+    }
+
+    fn diagnostic_names(&self) -> Vec<String> {
+        Vec::new()
+    }
+
+    fn decide(&mut self, m: &Measurement) -> Result<Decision, ControllerError> {
+        let mut decision = self.open_loop.decide(m)?;
+        (self.twist)(m, &mut decision);
+        Ok(decision)
+    }
 }
