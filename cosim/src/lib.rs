@@ -16,7 +16,7 @@ pub mod scenario;
 pub mod simulate;
 mod solve;
 
-pub use output::{BuildingMetrics, Metrics, RunStatus, RunSummary};
+pub use output::{BuildingMetrics, ControllerHealth, Metrics, RunStatus, RunSummary};
 pub use run::{
     default_out_dir, run_scenario, run_with_controller, RunError, RunOptions, DEFAULT_SCENARIO,
 };

@@ -52,7 +52,9 @@ enum Command {
         /// Output directory (default `out/<scenario stem>/`).
         #[arg(long)]
         out: Option<PathBuf>,
-        /// No progress bar and no warnings on stderr.
+        /// No progress bar and no per-step warnings on stderr (what degraded
+        /// the controller's decisions, such as fallbacks, is still printed
+        /// at the end).
         #[arg(long)]
         quiet: bool,
         /// A prebuilt plant FMU to load instead of packing one for the

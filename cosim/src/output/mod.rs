@@ -1,9 +1,10 @@
 //! What `dhn run` writes: `results.csv` and `timings.csv` ([`CsvLog`]),
 //! `admm.csv` of a DMPC run ([`admm`]), `summary.json` ([`RunSummary`]),
-//! the metrics of SPEC §5.4 ([`metrics`]), the plots ([`plots`]) and the
-//! progress bar.
+//! the metrics of SPEC §5.4 ([`metrics`]), the controller's health
+//! ([`ControllerHealth`]), the plots ([`plots`]) and the progress bar.
 
 pub mod admm;
+mod health;
 pub mod metrics;
 pub mod plots;
 mod progress;
@@ -13,6 +14,7 @@ mod summary;
 use std::path::{Path, PathBuf};
 
 pub use admm::{AdmmLog, AdmmStep, AdmmSummary};
+pub use health::ControllerHealth;
 pub use metrics::{BuildingMetrics, Metrics};
 pub use progress::Progress;
 pub use results::CsvLog;

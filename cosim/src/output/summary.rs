@@ -4,7 +4,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::{AdmmSummary, Metrics, OutputError};
+use super::{AdmmSummary, ControllerHealth, Metrics, OutputError};
 
 /// How a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -53,7 +53,11 @@ pub struct RunSummary {
     /// ADMM iterations and stopping of a DMPC run (absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub admm: Option<AdmmSummary>,
-    /// Warnings the FMU or the master reported.
+    /// The controller's solves, failures and fallbacks over the run.
+    pub controller_health: ControllerHealth,
+    /// Warnings: first what degraded the controller's decisions (see
+    /// [`ControllerHealth::warnings`]), then what the FMU or the master
+    /// reported.
     pub warnings: Vec<String>,
     /// Wall-clock figures.
     pub timing: TimingSummary,

@@ -15,7 +15,8 @@
 //! With [`RunOptions::cmpc_gap`], the CMPC oracle (SPEC §3.4) is solved
 //! from every DMPC decision's state and plan, its relative gap written as
 //! `ctrl.cmpc_gap`. A run that stops midway keeps everything up to the
-//! failure and says so.
+//! failure and says so. The controller's solves and fallbacks are
+//! counted into the summary ([`ControllerHealth`]).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -29,8 +30,8 @@ use crate::output::metrics::{self, BuildingSeries};
 use crate::output::plots::AdmmPlotData;
 use crate::output::plots::{self, BuildingTrace, PlotData};
 use crate::output::{
-    AdmmLog, AdmmStep, AdmmSummary, CsvLog, OutputError, Progress, RunStatus, RunSummary,
-    TimingSummary,
+    AdmmLog, AdmmStep, AdmmSummary, ControllerHealth, CsvLog, OutputError, Progress, RunStatus,
+    RunSummary, TimingSummary,
 };
 use crate::scenario::{BuiltController, Limits, Scenario, ScenarioError, DEFAULT_MAX_STEPS};
 use fmu_pack::PackageError;
@@ -227,7 +228,8 @@ pub fn run_with_controller(
         source,
     })?;
     let started = Instant::now();
-    let mut record = Record::new(controller.as_controller().name());
+    let inexact_solves = controller.dmpc().is_some();
+    let mut record = Record::new(controller.as_controller().name(), inexact_solves);
     record.admm_limit = controller.dmpc().map(|d| d.tuning().admm.max_iterations);
     let mut progress = Progress::new(scenario.steps, options.quiet);
     let outcome = simulate(
@@ -255,6 +257,9 @@ pub fn run_with_controller(
     );
     if let Err(e) = summary.write(&out_dir.join("summary.json")) {
         failure.get_or_insert(e.into());
+    }
+    for warning in summary.controller_health.warnings() {
+        eprintln!("dhn: warning: {warning}");
     }
     match failure {
         None => Ok(summary),
@@ -393,7 +398,10 @@ fn simulate(
         }
         let mut decision = match decided {
             Ok(d) => match check_decision(&d, &decided_inputs, controller_diagnostics) {
-                Ok(()) => d,
+                Ok(()) => {
+                    record.health.add(&d.health);
+                    d
+                }
                 Err(what) => {
                     results.write_row(&row(t, &y, None))?;
                     return Err(Failure::Decision {

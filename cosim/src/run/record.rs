@@ -18,6 +18,8 @@ pub(super) struct Record {
     pub(super) admm: Vec<AdmmStep>,
     pub(super) admm_limit: Option<usize>,
     pub(super) steps_done: usize,
+    /// The controller's solves and fallbacks, counted per decision.
+    pub(super) health: ControllerHealth,
     pub(super) warnings: Vec<String>,
     pub(super) warnings_dropped: usize,
 }
@@ -33,7 +35,8 @@ pub(super) struct Picks {
 }
 
 impl Record {
-    pub(super) fn new(controller: &str) -> Record {
+    /// `inexact_solves`: see [`ControllerHealth::inexact_solves`].
+    pub(super) fn new(controller: &str, inexact_solves: bool) -> Record {
         Record {
             controller: controller.to_owned(),
             picks: None,
@@ -43,6 +46,7 @@ impl Record {
             admm: Vec::new(),
             admm_limit: None,
             steps_done: 0,
+            health: ControllerHealth::new(inexact_solves),
             warnings: Vec::new(),
             warnings_dropped: 0,
         }
@@ -111,7 +115,8 @@ impl Record {
                 v.iter().sum::<f64>() / v.len() as f64
             }
         };
-        let mut warnings = self.warnings.clone();
+        let mut warnings = self.health.warnings();
+        warnings.extend(self.warnings.iter().cloned());
         if self.warnings_dropped > 0 {
             warnings.push(format!("… and {} more warnings", self.warnings_dropped));
         }
@@ -130,6 +135,7 @@ impl Record {
             simulated_s: scenario.time_s(self.steps_done),
             metrics,
             admm: AdmmSummary::of(&self.admm),
+            controller_health: self.health.clone(),
             warnings,
             timing: TimingSummary {
                 total_s,
