@@ -10,6 +10,7 @@
 #![deny(unsafe_code)]
 
 pub mod fmi;
+pub mod interrupt;
 mod output;
 mod run;
 pub mod scenario;

@@ -3,7 +3,9 @@
 //! `dhn fmu [--network FILE] --out PATH [--library PATH]` packs the plant
 //! FMU of a network; `dhn run [SCENARIO.json] [--out DIR] [--quiet] [--fmu
 //! FILE] [--cmpc-gap] [--max-steps N]` runs a closed-loop scenario (by
-//! default the paper's 24 h DMPC day, `scenarios/paper/dmpc-24h.json`).
+//! default the paper's 24 h DMPC day, `scenarios/paper/dmpc-24h.json`);
+//! Ctrl-C or SIGTERM stops it at the next communication point with its
+//! summary written (exit status 128 + the signal).
 //! `dhn simulate FMU --stop-time S --step H [--input FILE.csv] [--start
 //! NAME=VALUE]... [--out FILE.csv]` runs any FMI 2.0 Co-Simulation FMU at
 //! a fixed step.
@@ -112,6 +114,15 @@ enum Command {
     },
 }
 
+/// The exit status of a run a signal stopped: 128 + its number, as the
+/// shell reports a process the signal killed.
+fn interrupted_status(error: &anyhow::Error) -> Option<u8> {
+    match error.downcast_ref::<cosim::RunError>() {
+        Some(cosim::RunError::Interrupted { signal, .. }) => u8::try_from(128 + signal).ok(),
+        _ => None,
+    }
+}
+
 fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Fmu {
@@ -155,6 +166,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 cmpc_gap,
                 max_steps,
             };
+            cosim::interrupt::install()
+                .context("cannot install the handlers of SIGINT and SIGTERM")?;
             let summary = cosim::run_scenario(&scenario, &out, &options)?;
             if !quiet {
                 println!(
@@ -218,7 +231,7 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("dhn: error: {e:#}");
-            ExitCode::FAILURE
+            interrupted_status(&e).map_or(ExitCode::FAILURE, ExitCode::from)
         }
     }
 }

@@ -1,15 +1,27 @@
-//! Issue 8, item 8: runs that are degraded say so: a run whose every
-//! solve failed reports it in `summary.json` and on stderr (even with
-//! `--quiet`), not as a clean "completed".
+//! Issue 8, items 8 and 9: runs that end badly or are degraded say so.
+//!
+//! * a run whose every solve failed reports it in `summary.json` and on
+//!   stderr (even with `--quiet`), not as a clean "completed";
+//! * SIGINT and SIGTERM stop a run at a communication point: complete
+//!   rows, `"status": "interrupted"`, no unpacked FMU left in the temporary
+//!   directory, exit 128 + signal.
 //!
 //! Each case runs the real `dhn` under resource limits.
 
 use std::fs;
-use std::path::Path;
+use std::os::unix::process::ExitStatusExt as _;
+use std::path::{Path, PathBuf};
+use std::time::Duration;
 
 mod common;
-use common::limited::{run_limited, Limits};
+use common::limited::{
+    dhn_command, drain, run_limited, spawn_limited, wait_for, wait_until, KillOnDrop, Limits,
+};
 use common::{scenario_copy, text};
+
+/// How long a long run may take to write its first rows, or to stop after
+/// a signal (a safety net, not a timing claim).
+const PATIENCE: Duration = Duration::from_secs(300);
 
 fn summary(dir: &Path) -> serde_json::Value {
     serde_json::from_str(&fs::read_to_string(dir.join("summary.json")).expect("summary.json"))
@@ -92,4 +104,103 @@ fn a_clean_dmpc_run_counts_its_inexact_solves_without_warning() {
     );
     assert_eq!(health["failed"], 0, "{health}");
     assert_eq!(s["warnings"], serde_json::json!([]));
+}
+
+// Item 9: a long run to interrupt.
+
+/// A 30-day DMPC scenario (2880 steps): still running when the test acts.
+fn long_scenario(dir: &Path) -> PathBuf {
+    scenario_copy(dir, "scenarios/paper/dmpc-24h.json", |s| {
+        s["duration_s"] = (30 * 86_400).into();
+        s["output"]["plots"] = false.into();
+    })
+}
+
+/// Data rows of `results.csv` in `out` so far.
+fn rows(out: &Path) -> usize {
+    fs::read_to_string(out.join("results.csv"))
+        .map(|t| t.lines().count().saturating_sub(1))
+        .unwrap_or(0)
+}
+
+/// The long run, started in `dir` into `dir/out` with its own `TMPDIR`
+/// (`dir/tmp`), once it has written its first rows: (the child, out,
+/// TMPDIR).
+fn start_long_run(dir: &Path) -> (KillOnDrop, PathBuf, PathBuf) {
+    let scenario = long_scenario(dir);
+    let out = dir.join("out");
+    let tmpdir = dir.join("tmp");
+    fs::create_dir(&tmpdir).expect("TMPDIR");
+    let mut command = dhn_command(&run_args(&scenario, &out));
+    command.env("TMPDIR", &tmpdir);
+    let child = KillOnDrop(spawn_limited(command, &Limits::default()));
+    wait_for("the first rows of the long run", PATIENCE, || {
+        rows(&out) >= 2
+    });
+    (child, out, tmpdir)
+}
+
+fn send(child: &KillOnDrop, signal: i32) {
+    let pid = libc::pid_t::try_from(child.0.id()).expect("a pid");
+    // SAFETY: kill(2) on the child's pid, which is alive (not yet waited for).
+    assert_eq!(unsafe { libc::kill(pid, signal) }, 0);
+}
+
+#[test]
+fn a_signal_stops_the_run_at_a_row_with_its_summary_and_no_temporary_folders() {
+    for signal in [libc::SIGINT, libc::SIGTERM] {
+        let tmp = tempfile::tempdir().expect("temp dir");
+        let (mut child, out, tmpdir) = start_long_run(tmp.path());
+        assert!(
+            fs::read_dir(&tmpdir).expect("TMPDIR").count() > 0,
+            "the run unpacks its FMU into its TMPDIR"
+        );
+        send(&child, signal);
+        let stderr = drain(child.0.stderr.take());
+        let status = wait_until(&mut child.0, PATIENCE).expect("the run stops");
+        let stderr = text(&stderr.join().expect("stderr"));
+        assert_eq!(status.code(), Some(128 + signal), "{status:?}: {stderr}");
+        assert_eq!(status.signal(), None, "not killed: {stderr}");
+        let name = if signal == libc::SIGINT {
+            "SIGINT"
+        } else {
+            "SIGTERM"
+        };
+        assert!(
+            stderr.contains(&format!("interrupted by {name} after")),
+            "{stderr}"
+        );
+
+        let s = summary(&out);
+        assert_eq!(s["status"], "interrupted", "{s}");
+        let steps_done = s["steps_done"].as_u64().expect("steps_done");
+        assert!((1..2880).contains(&steps_done), "{steps_done}");
+        let error = s["error"].as_str().expect("why");
+        assert!(
+            error.contains(&format!("interrupted by {name} at t = ")),
+            "{error}"
+        );
+
+        let results = fs::read_to_string(out.join("results.csv")).expect("results");
+        let lines: Vec<&str> = results.lines().collect();
+        let width = lines[0].split(',').count();
+        assert!(results.ends_with('\n'), "the last row is complete");
+        for line in &lines {
+            assert_eq!(line.split(',').count(), width, "a ragged row: {line}");
+        }
+        let rows = u64::try_from(lines.len() - 1).expect("rows");
+        assert_eq!(rows, steps_done + 1, "rows t_0 … t_k");
+        let last_time: f64 = lines[lines.len() - 1]
+            .split(',')
+            .next()
+            .and_then(|t| t.parse().ok())
+            .expect("a time");
+        assert_eq!(last_time, 900.0 * steps_done as f64);
+
+        let left: Vec<_> = fs::read_dir(&tmpdir)
+            .expect("TMPDIR")
+            .map(|e| e.map(|e| e.file_name()))
+            .collect();
+        assert!(left.is_empty(), "temporary folders left: {left:?}");
+    }
 }

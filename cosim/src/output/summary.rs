@@ -14,6 +14,9 @@ pub enum RunStatus {
     Completed,
     /// The run stopped at an error.
     Failed,
+    /// The run was stopped by a signal (SIGINT, SIGTERM) at a
+    /// communication point.
+    Interrupted,
 }
 
 /// Wall-clock figures of a run [s] (they differ from run to run).

@@ -15,8 +15,11 @@
 //! With [`RunOptions::cmpc_gap`], the CMPC oracle (SPEC §3.4) is solved
 //! from every DMPC decision's state and plan, its relative gap written as
 //! `ctrl.cmpc_gap`. A run that stops midway keeps everything up to the
-//! failure and says so. The controller's solves and fallbacks are
-//! counted into the summary ([`ControllerHealth`]).
+//! failure and says so; a panic in the controller or the master is such a
+//! failure ([`guard`]), and a signal ([`crate::interrupt`]) stops the run at
+//! the next communication point with `"status": "interrupted"`. The
+//! controller's solves and fallbacks are counted into the summary
+//! ([`ControllerHealth`]).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -26,6 +29,7 @@ use controller::{termination_code, CentralizedProblem, ControllerError, Decision
 use models::{Num, Segment, StateLayout};
 
 use crate::fmi::{Causality, FmiError, Fmu, Instance, VariableType};
+use crate::interrupt;
 use crate::output::metrics::{self, BuildingSeries};
 use crate::output::plots::AdmmPlotData;
 use crate::output::plots::{self, BuildingTrace, PlotData};
@@ -36,6 +40,7 @@ use crate::output::{
 use crate::scenario::{BuiltController, Limits, Scenario, ScenarioError, DEFAULT_MAX_STEPS};
 use fmu_pack::PackageError;
 
+mod guard;
 mod record;
 mod wiring;
 
@@ -89,6 +94,22 @@ pub enum RunError {
         path: PathBuf,
         /// The operating system's reason.
         source: std::io::Error,
+    },
+    /// A signal stopped the run at a communication point; what ran is kept.
+    #[error(
+        "interrupted by {} after {steps_done} of {steps} steps; the results up to then are in {}",
+        interrupt::signal_name(*signal),
+        out_dir.display()
+    )]
+    Interrupted {
+        /// The output directory.
+        out_dir: PathBuf,
+        /// Steps taken.
+        steps_done: usize,
+        /// Steps of the scenario.
+        steps: usize,
+        /// The signal's number.
+        signal: i32,
     },
     /// The run started and stopped at an error; what ran is kept.
     #[error(
@@ -146,6 +167,36 @@ pub enum Failure {
         /// Why.
         #[source]
         source: ControllerError,
+    },
+    /// The controller panicked (a bug in it): the run stops as failed.
+    #[error("controller `{controller}` panicked at t = {} s: {message}", Num(*time_s))]
+    ControllerPanic {
+        /// Its name.
+        controller: String,
+        /// t_k [s].
+        time_s: f64,
+        /// The panic's message.
+        message: String,
+    },
+    /// The master itself panicked (a bug): the run stops as failed.
+    #[error("internal error after {steps_done} steps: {message}")]
+    Panic {
+        /// Steps taken before.
+        steps_done: usize,
+        /// The panic's message.
+        message: String,
+    },
+    /// A signal asked the run to stop.
+    #[error(
+        "interrupted by {} at t = {} s",
+        interrupt::signal_name(*signal),
+        Num(*time_s)
+    )]
+    Interrupted {
+        /// The signal's number.
+        signal: i32,
+        /// t_k [s] of the last row written.
+        time_s: f64,
     },
     /// The controller's decision cannot be applied.
     #[error(
@@ -210,8 +261,12 @@ pub fn run_scenario(
 
 /// Runs a loaded scenario with the given controller (the scenario's own,
 /// [`Scenario::build_controller`], or one of the caller's), writing its
-/// outputs into `out_dir` (created). A run that fails after it has started
-/// returns [`RunError::Failed`], the outputs up to the failure written.
+/// outputs into `out_dir` (created). A run that fails after it has started returns
+/// [`RunError::Failed`] (a panic in the controller or the master is such a
+/// failure), one stopped by a signal [`RunError::Interrupted`]; either
+/// way the outputs up to then and the summary are written. What degraded
+/// the controller's decisions is printed on stderr at the end, even when
+/// quiet.
 pub fn run_with_controller(
     scenario: &Scenario,
     mut controller: BuiltController,
@@ -232,14 +287,22 @@ pub fn run_with_controller(
     let mut record = Record::new(controller.as_controller().name(), inexact_solves);
     record.admm_limit = controller.dmpc().map(|d| d.tuning().admm.max_iterations);
     let mut progress = Progress::new(scenario.steps, options.quiet);
-    let outcome = simulate(
-        scenario,
-        out_dir,
-        options,
-        &mut controller,
-        &mut record,
-        &mut progress,
-    );
+    let outcome = guard::catching_panics(|| {
+        simulate(
+            scenario,
+            out_dir,
+            options,
+            &mut controller,
+            &mut record,
+            &mut progress,
+        )
+    })
+    .unwrap_or_else(|message| {
+        Err(Failure::Panic {
+            steps_done: record.steps_done,
+            message,
+        })
+    });
     progress.finish();
     let mut failure = outcome.err();
     if scenario.plots && !record.points.is_empty() {
@@ -250,23 +313,37 @@ pub fn run_with_controller(
             }
         }
     }
-    let summary = record.summary(
+    let mut summary = record.summary(
         scenario,
         failure.as_ref().map(|f| error_chain(f)),
         started.elapsed().as_secs_f64(),
     );
+    let signal = match failure {
+        Some(Failure::Interrupted { signal, .. }) => Some(signal),
+        _ => None,
+    };
+    if signal.is_some() {
+        summary.status = RunStatus::Interrupted;
+    }
     if let Err(e) = summary.write(&out_dir.join("summary.json")) {
         failure.get_or_insert(e.into());
     }
     for warning in summary.controller_health.warnings() {
         eprintln!("dhn: warning: {warning}");
     }
-    match failure {
-        None => Ok(summary),
-        Some(cause) => Err(RunError::Failed {
+    let (steps_done, steps) = (record.steps_done, scenario.steps);
+    match (failure, signal) {
+        (None, _) => Ok(summary),
+        (Some(Failure::Interrupted { .. }), Some(signal)) => Err(RunError::Interrupted {
             out_dir: out_dir.to_owned(),
-            steps_done: record.steps_done,
-            steps: scenario.steps,
+            steps_done,
+            steps,
+            signal,
+        }),
+        (Some(cause), _) => Err(RunError::Failed {
+            out_dir: out_dir.to_owned(),
+            steps_done,
+            steps,
             cause: Box::new(cause),
         }),
     }
@@ -389,35 +466,44 @@ fn simulate(
             results.write_row(&row(t, &y, None))?;
             break;
         }
+        if let Some(signal) = interrupt::requested() {
+            results.write_row(&row(t, &y, None))?;
+            return Err(Failure::Interrupted { signal, time_s: t });
+        }
         let measurement = wiring.measurement(t, &y);
         let clock = Instant::now();
-        let decided = built.as_controller().decide(&measurement);
+        let decided = guard::catching_panics(|| built.as_controller().decide(&measurement));
         let controller_s = clock.elapsed().as_secs_f64();
-        if options.dump_instances {
+        if options.dump_instances && decided.is_ok() {
             dump_problems(out_dir, k, built.as_controller().last_problems())?;
         }
-        let mut decision = match decided {
-            Ok(d) => match check_decision(&d, &decided_inputs, controller_diagnostics) {
-                Ok(()) => {
-                    record.health.add(&d.health);
-                    d
-                }
-                Err(what) => {
-                    results.write_row(&row(t, &y, None))?;
-                    return Err(Failure::Decision {
-                        controller: controller_name,
-                        time_s: t,
-                        what,
-                    });
-                }
-            },
-            Err(source) => {
-                results.write_row(&row(t, &y, None))?;
-                return Err(Failure::Controller {
-                    controller: controller_name,
+        let checked = match decided {
+            Ok(Ok(d)) => check_decision(&d, &decided_inputs, controller_diagnostics)
+                .map(|()| d)
+                .map_err(|what| Failure::Decision {
+                    controller: controller_name.clone(),
                     time_s: t,
-                    source,
-                });
+                    what,
+                }),
+            Ok(Err(source)) => Err(Failure::Controller {
+                controller: controller_name.clone(),
+                time_s: t,
+                source,
+            }),
+            Err(message) => Err(Failure::ControllerPanic {
+                controller: controller_name.clone(),
+                time_s: t,
+                message,
+            }),
+        };
+        let mut decision = match checked {
+            Ok(d) => {
+                record.health.add(&d.health);
+                d
+            }
+            Err(failure) => {
+                results.write_row(&row(t, &y, None))?;
+                return Err(failure);
             }
         };
         if let Some(dmpc) = built.dmpc() {
