@@ -17,7 +17,10 @@ pub mod scenario;
 pub mod simulate;
 mod solve;
 
-pub use output::{BuildingMetrics, ControllerHealth, Metrics, RunStatus, RunSummary};
+pub use output::folder::{
+    OutputFolder, INSTANCES_DIR, LOCK_FILE as OUTPUT_LOCK_FILE, OUTPUT_FILES,
+};
+pub use output::{BuildingMetrics, ControllerHealth, FolderError, Metrics, RunStatus, RunSummary};
 pub use run::{
     default_out_dir, run_scenario, run_with_controller, RunError, RunOptions, DEFAULT_SCENARIO,
 };

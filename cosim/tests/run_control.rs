@@ -1,10 +1,13 @@
-//! Issue 8, items 8 and 9: runs that end badly or are degraded say so.
+//! Issue 8, items 8, 9 and 10: runs that end badly or are degraded say so.
 //!
 //! * a run whose every solve failed reports it in `summary.json` and on
 //!   stderr (even with `--quiet`), not as a clean "completed";
 //! * SIGINT and SIGTERM stop a run at a communication point: complete
 //!   rows, `"status": "interrupted"`, no unpacked FMU left in the temporary
-//!   directory, exit 128 + signal.
+//!   directory, exit 128 + signal;
+//! * two runs into one folder: the second fails at once, naming the folder
+//!   and the first run's pid; a reused folder loses the earlier run's
+//!   outputs, and only those.
 //!
 //! Each case runs the real `dhn` under resource limits.
 
@@ -106,7 +109,7 @@ fn a_clean_dmpc_run_counts_its_inexact_solves_without_warning() {
     assert_eq!(s["warnings"], serde_json::json!([]));
 }
 
-// Item 9: a long run to interrupt.
+// Items 9 and 10: a long run to interrupt or to collide with.
 
 /// A 30-day DMPC scenario (2880 steps): still running when the test acts.
 fn long_scenario(dir: &Path) -> PathBuf {
@@ -203,4 +206,117 @@ fn a_signal_stops_the_run_at_a_row_with_its_summary_and_no_temporary_folders() {
             .collect();
         assert!(left.is_empty(), "temporary folders left: {left:?}");
     }
+}
+
+#[test]
+fn a_second_run_into_a_held_folder_fails_at_once_naming_the_other_run() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let (mut first, out, _tmpdir) = start_long_run(tmp.path());
+    let second_dir = tmp.path().join("second");
+    fs::create_dir(&second_dir).expect("dir");
+    let short = scenario_copy(&second_dir, "scenarios/open-loop/24h.json", |_| {});
+    let output = run_limited(&run_args(&short, &out), &Limits::default());
+    let stderr = text(&output.stderr);
+    assert!(!output.status.success(), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "the output directory {} is in use by another run (pid {})",
+            out.display(),
+            first.0.id()
+        )),
+        "{stderr}"
+    );
+    assert!(
+        !out.join("summary.json").exists(),
+        "the second run wrote nothing"
+    );
+    send(&first, libc::SIGINT);
+    let status = wait_until(&mut first.0, PATIENCE).expect("the first run stops");
+    assert_eq!(status.code(), Some(130));
+    // The first run's results are its own: one header, rows in order.
+    let results = fs::read_to_string(out.join("results.csv")).expect("results");
+    assert_eq!(results.matches("time,").count(), 1, "one header");
+    assert_eq!(summary(&out)["status"], "interrupted");
+}
+
+#[test]
+fn a_reused_folder_loses_the_earlier_run_s_outputs_and_only_those() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let out = tmp.path().join("out");
+    fs::create_dir_all(out.join("instances")).expect("out");
+    for stale in [
+        "admm.csv",
+        "admm.png",
+        "admm.svg",
+        "instances/step-00004-B.json",
+    ] {
+        fs::write(out.join(stale), "from an earlier DMPC run").expect("write");
+    }
+    for mine in ["notes.txt", "instances/keep.json"] {
+        fs::write(out.join(mine), "the user's").expect("write");
+    }
+    let path = scenario_copy(tmp.path(), "scenarios/open-loop/24h.json", |s| {
+        s["output"]["plots"] = false.into();
+    });
+    let output = run_limited(&run_args(&path, &out), &Limits::default());
+    assert!(output.status.success(), "{}", text(&output.stderr));
+    for stale in [
+        "admm.csv",
+        "admm.png",
+        "admm.svg",
+        "instances/step-00004-B.json",
+    ] {
+        assert!(!out.join(stale).exists(), "{stale} is stale");
+    }
+    for mine in ["notes.txt", "instances/keep.json"] {
+        assert_eq!(
+            fs::read_to_string(out.join(mine)).expect(mine),
+            "the user's"
+        );
+    }
+    assert!(out.join("results.csv").is_file());
+}
+
+/// Every file a run writes is one the next run into the folder clears
+/// (the list cannot fall behind the outputs).
+#[test]
+fn every_output_of_dmpc_and_decmpc_runs_is_known_as_an_output() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    for relative in [
+        "scenarios/paper/dmpc-10h.json",
+        "scenarios/paper/decmpc-10h.json",
+    ] {
+        let path = scenario_copy(tmp.path(), relative, |s| {
+            s["duration_s"] = 1800.into();
+        });
+        let out = tmp.path().join("out");
+        let mut args = run_args(&path, &out);
+        args.push("--dump-instances");
+        let output = run_limited(&args, &Limits::default());
+        assert!(output.status.success(), "{}", text(&output.stderr));
+        for entry in fs::read_dir(&out).expect("out") {
+            let name = entry.expect("entry").file_name();
+            let name = name.to_str().expect("UTF-8");
+            assert!(
+                cosim::OUTPUT_FILES.contains(&name)
+                    || name == cosim::OUTPUT_LOCK_FILE
+                    || name == cosim::INSTANCES_DIR,
+                "{relative}: {name} is not a known output"
+            );
+        }
+        if let Ok(instances) = fs::read_dir(out.join(cosim::INSTANCES_DIR)) {
+            for entry in instances {
+                let name = entry.expect("entry").file_name();
+                let name = name.to_str().expect("UTF-8").to_owned();
+                assert!(
+                    name.starts_with("step-") && name.ends_with(".json"),
+                    "{name}"
+                );
+            }
+        }
+    }
+    assert!(
+        tmp.path().join("out").join(cosim::INSTANCES_DIR).is_dir(),
+        "DecMPC dumped its instances"
+    );
 }

@@ -1,9 +1,12 @@
 //! What `dhn run` writes: `results.csv` and `timings.csv` ([`CsvLog`]),
 //! `admm.csv` of a DMPC run ([`admm`]), `summary.json` ([`RunSummary`]),
 //! the metrics of SPEC §5.4 ([`metrics`]), the controller's health
-//! ([`ControllerHealth`]), the plots ([`plots`]) and the progress bar.
+//! ([`ControllerHealth`]), the plots ([`plots`]), the progress bar, and the
+//! output folder itself: locked for one run, an earlier run's outputs
+//! cleared ([`folder`]).
 
 pub mod admm;
+pub mod folder;
 mod health;
 pub mod metrics;
 pub mod plots;
@@ -14,6 +17,7 @@ mod summary;
 use std::path::{Path, PathBuf};
 
 pub use admm::{AdmmLog, AdmmStep, AdmmSummary};
+pub use folder::{FolderError, OutputFolder};
 pub use health::ControllerHealth;
 pub use metrics::{BuildingMetrics, Metrics};
 pub use progress::Progress;

@@ -17,9 +17,10 @@
 //! `ctrl.cmpc_gap`. A run that stops midway keeps everything up to the
 //! failure and says so; a panic in the controller or the master is such a
 //! failure ([`guard`]), and a signal ([`crate::interrupt`]) stops the run at
-//! the next communication point with `"status": "interrupted"`. The
-//! controller's solves and fallbacks are counted into the summary
-//! ([`ControllerHealth`]).
+//! the next communication point with `"status": "interrupted"`. The output
+//! folder is held by one run at a time and rid of an earlier run's outputs
+//! first ([`OutputFolder`]); the controller's solves and fallbacks are
+//! counted into the summary ([`ControllerHealth`]).
 
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
@@ -34,8 +35,8 @@ use crate::output::metrics::{self, BuildingSeries};
 use crate::output::plots::AdmmPlotData;
 use crate::output::plots::{self, BuildingTrace, PlotData};
 use crate::output::{
-    AdmmLog, AdmmStep, AdmmSummary, ControllerHealth, CsvLog, OutputError, Progress, RunStatus,
-    RunSummary, TimingSummary,
+    AdmmLog, AdmmStep, AdmmSummary, ControllerHealth, CsvLog, FolderError, OutputError,
+    OutputFolder, Progress, RunStatus, RunSummary, TimingSummary,
 };
 use crate::scenario::{BuiltController, Limits, Scenario, ScenarioError, DEFAULT_MAX_STEPS};
 use fmu_pack::PackageError;
@@ -95,6 +96,10 @@ pub enum RunError {
         /// The operating system's reason.
         source: std::io::Error,
     },
+    /// The output directory is held by another run, or cannot be prepared
+    /// (nothing was written).
+    #[error(transparent)]
+    Folder(#[from] FolderError),
     /// A signal stopped the run at a communication point; what ran is kept.
     #[error(
         "interrupted by {} after {steps_done} of {steps} steps; the results up to then are in {}",
@@ -221,7 +226,7 @@ pub enum Failure {
 
 /// Writes the problems of step `k` as `DIR/instances/step-<k>-<label>.json`.
 fn dump_problems(out_dir: &Path, k: usize, problems: Vec<(String, String)>) -> Result<(), Failure> {
-    let dir = out_dir.join("instances");
+    let dir = out_dir.join(crate::INSTANCES_DIR);
     for (label, json) in problems {
         let path = dir.join(format!("step-{k:05}-{label}.json"));
         std::fs::create_dir_all(&dir)
@@ -261,7 +266,8 @@ pub fn run_scenario(
 
 /// Runs a loaded scenario with the given controller (the scenario's own,
 /// [`Scenario::build_controller`], or one of the caller's), writing its
-/// outputs into `out_dir` (created). A run that fails after it has started returns
+/// outputs into `out_dir` (created, then held for the run: see
+/// [`OutputFolder`]). A run that fails after it has started returns
 /// [`RunError::Failed`] (a panic in the controller or the master is such a
 /// failure), one stopped by a signal [`RunError::Interrupted`]; either
 /// way the outputs up to then and the summary are written. What degraded
@@ -282,6 +288,7 @@ pub fn run_with_controller(
         path: out_dir.to_owned(),
         source,
     })?;
+    let _folder = OutputFolder::claim(out_dir)?;
     let started = Instant::now();
     let inexact_solves = controller.dmpc().is_some();
     let mut record = Record::new(controller.as_controller().name(), inexact_solves);
