@@ -6,11 +6,13 @@
 //! `timings.csv`, `summary.json` and plots as outputs. It runs any FMU at a
 //! fixed step ([`simulate`], `dhn simulate`) and replays a controller's
 //! problem ([`solve_instance`], `dhn solve`). Packing the plant FMU (`dhn
-//! fmu`, and `dhn run` without `--fmu`) is the `fmu-pack` crate's.
+//! fmu`, and `dhn run` without `--fmu`) is the `fmu-pack` crate's. It
+//! writes generated network files ([`network`], `dhn network line`).
 #![deny(unsafe_code)]
 
 pub mod fmi;
 pub mod interrupt;
+pub mod network;
 mod output;
 mod run;
 pub mod scenario;

@@ -8,7 +8,8 @@
 //! summary written (exit status 128 + the signal).
 //! `dhn simulate FMU --stop-time S --step H [--input FILE.csv] [--start
 //! NAME=VALUE]... [--out FILE.csv]` runs any FMI 2.0 Co-Simulation FMU at
-//! a fixed step.
+//! a fixed step. `dhn network line --buildings N --out FILE [--template
+//! FILE]` writes the generated network `line-N` (SPEC §6.1).
 
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -111,6 +112,30 @@ enum Command {
         /// Output CSV (default `<FMU stem>_out.csv`).
         #[arg(long)]
         out: Option<PathBuf>,
+    },
+    /// Write a generated network file (SPEC §6.1).
+    Network {
+        #[command(subcommand)]
+        shape: NetworkShape,
+    },
+}
+
+#[derive(Debug, Subcommand)]
+enum NetworkShape {
+    /// `line-N`: N copies of the template's first building on one line,
+    /// named A … Z, AA, AB, …, the template's bypass at the end, the
+    /// producer's flow limit 5 kg/s per building (its reactive nominal
+    /// flows scaled alike). Writes pretty JSON, replacing FILE.
+    Line {
+        /// Number of buildings N, from 1 to 1000.
+        #[arg(long)]
+        buildings: usize,
+        /// The network file to write, e.g. `scenarios/networks/line-30.json`.
+        #[arg(long)]
+        out: PathBuf,
+        /// The template network, relative to the current directory.
+        #[arg(long, default_value = cosim::network::DEFAULT_TEMPLATE)]
+        template: PathBuf,
     },
 }
 
@@ -220,6 +245,27 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 summary.start_time_s,
                 summary.outputs.len(),
                 summary.out.display()
+            );
+            Ok(())
+        }
+        Command::Network {
+            shape:
+                NetworkShape::Line {
+                    buildings,
+                    out,
+                    template,
+                },
+        } => {
+            let network = cosim::network::write_line(&template, buildings, &out)?;
+            let names = &network.buildings;
+            println!(
+                "wrote {}: line-{} from {} (buildings {} … {}, producer limit {} kg/s)",
+                out.display(),
+                names.len(),
+                template.display(),
+                names.first().map_or("", |b| b.name.as_str()),
+                names.last().map_or("", |b| b.name.as_str()),
+                network.producer.max_flow_kg_s
             );
             Ok(())
         }

@@ -11,11 +11,11 @@ mod common;
 use common::{dhn, load_error, repo, scenario_copy, text};
 
 #[test]
-fn the_paper_and_scale_scenarios_load_with_the_default_tuning() {
+fn the_paper_scenarios_load_with_the_default_tuning() {
+    // The scale scenarios' rate limits scale with N: `tests/scale.rs`.
     for (name, buildings) in [
         ("scenarios/paper/dmpc-24h.json", 3),
         ("scenarios/paper/dmpc-10h.json", 3),
-        ("scenarios/scale/line-10.json", 10),
     ] {
         let scenario = Scenario::load(&repo().join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(scenario.network.building_count(), buildings, "{name}");

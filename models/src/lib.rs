@@ -15,6 +15,8 @@
 //! * [`file`] — reading an input file with bounds (regular files only, a
 //!   size cap): the network file's reader, which `dhn` reuses for its other
 //!   inputs; [`number`] — numbers in messages in their shortest form.
+//! * [`generate`] — generated networks (SPEC §6.1): `line-N` from a
+//!   template network.
 //!
 //! Everything is in SI units (K, kg/s, W, J, m, Pa, s).
 #![forbid(unsafe_code)]
@@ -22,6 +24,7 @@
 mod error;
 mod expm;
 pub mod file;
+pub mod generate;
 pub mod hydraulics;
 pub mod limits;
 mod network;

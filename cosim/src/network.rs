@@ -1,0 +1,143 @@
+//! `dhn network line`: writes a generated network file (SPEC §6.1,
+//! [`models::generate::line`]) as pretty JSON.
+//!
+//! The file is written next to its destination under a temporary name and
+//! renamed over it, so a reader never sees half a file and an existing one
+//! is replaced whole (regenerating a network is the normal use; nothing is
+//! lost that the command cannot write again).
+
+use std::io::Write as _;
+use std::path::{Path, PathBuf};
+
+use models::Network;
+
+/// The default template of `dhn network line` (relative to the current
+/// directory): paper-3, whose first building, water, bypass and producer
+/// a line copies.
+pub const DEFAULT_TEMPLATE: &str = "scenarios/networks/paper-3.json";
+
+/// Why a network file could not be generated.
+#[derive(Debug, thiserror::Error)]
+pub enum NetworkError {
+    /// The template network cannot be loaded.
+    #[error("cannot load the template network {}", path.display())]
+    Template {
+        /// The template file.
+        path: PathBuf,
+        /// Why.
+        source: Box<models::ModelError>,
+    },
+    /// The generator refused its arguments or produced an invalid network.
+    #[error("cannot generate line-{buildings} from {}", template.display())]
+    Generate {
+        /// The template file.
+        template: PathBuf,
+        /// The number of buildings asked for.
+        buildings: usize,
+        /// Why.
+        source: Box<models::ModelError>,
+    },
+    /// The output cannot be written.
+    #[error("cannot write the network file {}", path.display())]
+    Write {
+        /// The file.
+        path: PathBuf,
+        /// The operating system's reason.
+        source: std::io::Error,
+    },
+}
+
+/// Generates `line-N` from the template network file and writes it to
+/// `out` (replacing it); returns the network written.
+pub fn write_line(template: &Path, buildings: usize, out: &Path) -> Result<Network, NetworkError> {
+    let template_network =
+        Network::from_file(template).map_err(|source| NetworkError::Template {
+            path: template.to_owned(),
+            source: Box::new(source),
+        })?;
+    let network = models::generate::line(&template_network, buildings).map_err(|source| {
+        NetworkError::Generate {
+            template: template.to_owned(),
+            buildings,
+            source: Box::new(source),
+        }
+    })?;
+    let mut text = network.to_json();
+    text.push('\n');
+    write_replacing(out, text.as_bytes()).map_err(|source| NetworkError::Write {
+        path: out.to_owned(),
+        source,
+    })?;
+    Ok(network)
+}
+
+/// Writes `bytes` to a temporary file in `path`'s directory (created if
+/// missing) and renames it to `path`.
+fn write_replacing(path: &Path, bytes: &[u8]) -> std::io::Result<()> {
+    if path.is_dir() {
+        return Err(std::io::Error::other(
+            "it is a directory: expected a file name such as line-30.json",
+        ));
+    }
+    let dir = match path.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p,
+        _ => Path::new("."),
+    };
+    std::fs::create_dir_all(dir)?;
+    let mut file = tempfile::Builder::new()
+        .prefix(".dhn-network-")
+        .suffix(".json.tmp")
+        .tempfile_in(dir)?;
+    file.write_all(bytes)?;
+    file.as_file().sync_all()?;
+    file.persist(path).map_err(|e| e.error)?;
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn paper_3() -> PathBuf {
+        Path::new(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join(DEFAULT_TEMPLATE)
+    }
+
+    #[test]
+    fn an_existing_file_is_replaced_whole_and_no_temporary_file_is_left() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let out = dir.path().join("nested").join("line.json");
+        std::fs::create_dir_all(dir.path().join("nested")).expect("dir");
+        std::fs::write(&out, "x".repeat(1_000_000)).expect("an old file");
+        let network = write_line(&paper_3(), 2, &out).expect("written");
+        let text = std::fs::read_to_string(&out).expect("the new file");
+        assert_eq!(text, format!("{}\n", network.to_json()));
+        assert_eq!(Network::from_json(&text).expect("a valid network"), network);
+        let names: Vec<_> = std::fs::read_dir(dir.path().join("nested"))
+            .expect("listing")
+            .map(|e| e.expect("entry").file_name())
+            .collect();
+        assert_eq!(names, ["line.json"]);
+    }
+
+    #[test]
+    fn a_directory_as_output_is_an_error_naming_it() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let err = write_line(&paper_3(), 2, dir.path()).expect_err("a directory");
+        let chain = format!("{:#}", anyhow::Error::from(err));
+        assert!(chain.contains(&dir.path().display().to_string()), "{chain}");
+        assert!(chain.contains("is a directory"), "{chain}");
+    }
+
+    #[test]
+    fn a_missing_template_is_named() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let missing = dir.path().join("nope.json");
+        let err = write_line(&missing, 2, &dir.path().join("out.json")).expect_err("missing");
+        let chain = format!("{:#}", anyhow::Error::from(err));
+        assert!(chain.contains("template network"), "{chain}");
+        assert!(chain.contains("nope.json"), "{chain}");
+        assert!(!dir.path().join("out.json").exists());
+    }
+}
