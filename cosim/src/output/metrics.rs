@@ -12,6 +12,12 @@
 //! * Efficiency η = ∫ Σ Q_b dt / ∫ Q_HP dt (SPEC §1.6), both integrals by
 //!   the same left rectangle rule; undefined (None) when the producer fed
 //!   no heat or fewer than two points exist.
+//!
+//! Every figure is computed per building for any N; for a large network the
+//! aggregates come first in `summary.json`, so a run of 100 buildings reads
+//! at a glance: the worst and the mean discomfort, the building with the
+//! worst discomfort, the largest fall and the building it happened in
+//! (ties go to the first building in network order).
 
 use serde::Serialize;
 
@@ -31,23 +37,29 @@ pub struct BuildingMetrics {
     pub max_fall_below_initial_k: f64,
 }
 
-/// The metrics of a run.
+/// The metrics of a run: the aggregates over the buildings, then each
+/// building's (serialized in this order).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct Metrics {
-    /// Per building, in network order.
-    pub buildings: Vec<BuildingMetrics>,
     /// The largest discomfort over the buildings [K h].
     pub max_discomfort_k_h: f64,
     /// The building with the largest discomfort.
     pub max_discomfort_building: Option<String>,
+    /// The mean discomfort over the buildings [K h] (0 without buildings).
+    pub mean_discomfort_k_h: f64,
     /// The largest fall below the initial temperature over the buildings [K].
     pub max_fall_below_initial_k: f64,
+    /// The building with the largest fall (None when no building fell
+    /// below its initial temperature).
+    pub max_fall_building: Option<String>,
     /// ∫ Σ Q_b dt [kWh].
     pub heat_to_buildings_kwh: f64,
     /// ∫ Q_HP dt [kWh].
     pub heat_from_producer_kwh: f64,
     /// η = ∫ Σ Q_b dt / ∫ Q_HP dt.
     pub efficiency: Option<f64>,
+    /// Per building, in network order.
+    pub buildings: Vec<BuildingMetrics>,
 }
 
 /// The series of one building at t_0..t_n.
@@ -112,12 +124,13 @@ pub fn compute(buildings: &[BuildingSeries<'_>], producer_heat_w: &[f64], dt_s: 
             max_fall_below_initial_k: max_fall_below_initial(b.temp_k),
         })
         .collect();
-    let worst = per_building
-        .iter()
-        .fold(None::<&BuildingMetrics>, |worst, b| match worst {
-            Some(w) if w.discomfort_k_h >= b.discomfort_k_h => Some(w),
-            _ => Some(b),
-        });
+    let worst = largest(&per_building, |b| b.discomfort_k_h);
+    let fall = largest(&per_building, |b| b.max_fall_below_initial_k);
+    let mean_discomfort_k_h = if per_building.is_empty() {
+        0.0
+    } else {
+        per_building.iter().map(|b| b.discomfort_k_h).sum::<f64>() / per_building.len() as f64
+    };
     let points = producer_heat_w.len();
     let total_heat: Vec<f64> = (0..points)
         .map(|k| {
@@ -133,15 +146,29 @@ pub fn compute(buildings: &[BuildingSeries<'_>], producer_heat_w: &[f64], dt_s: 
     Metrics {
         max_discomfort_k_h: worst.map_or(0.0, |w| w.discomfort_k_h),
         max_discomfort_building: worst.map(|w| w.name.clone()),
-        max_fall_below_initial_k: per_building
-            .iter()
-            .map(|b| b.max_fall_below_initial_k)
-            .fold(0.0, f64::max),
+        mean_discomfort_k_h,
+        max_fall_below_initial_k: fall.map_or(0.0, |b| b.max_fall_below_initial_k),
+        max_fall_building: fall
+            .filter(|b| b.max_fall_below_initial_k > 0.0)
+            .map(|b| b.name.clone()),
         heat_to_buildings_kwh: to_buildings_j / 3.6e6,
         heat_from_producer_kwh: from_producer_j / 3.6e6,
         efficiency,
         buildings: per_building,
     }
+}
+
+/// The first building with the largest `key` (None without buildings).
+fn largest(
+    buildings: &[BuildingMetrics],
+    key: impl Fn(&BuildingMetrics) -> f64,
+) -> Option<&BuildingMetrics> {
+    buildings
+        .iter()
+        .fold(None::<&BuildingMetrics>, |best, b| match best {
+            Some(w) if key(w) >= key(b) => Some(w),
+            _ => Some(b),
+        })
 }
 
 #[cfg(test)]
@@ -216,5 +243,67 @@ mod tests {
         let m = compute(&[], &[0.0, 0.0], 900.0);
         assert_eq!(m.efficiency, None);
         assert_eq!(m.max_discomfort_building, None);
+    }
+
+    #[test]
+    fn aggregates_name_the_worst_buildings_at_any_n() {
+        // 100 buildings: building i's deficit is i mod 7 K at every point,
+        // its fall is (i mod 11) K at the last point; 10 one-hour points.
+        let n = 100;
+        let set = vec![291.15; 10];
+        let temps: Vec<Vec<f64>> = (0..n)
+            .map(|i| {
+                let deficit = (i % 7) as f64;
+                let mut t = vec![291.15 - deficit; 10];
+                t[9] -= (i % 11) as f64;
+                t
+            })
+            .collect();
+        let names: Vec<String> = (0..n).map(|i| format!("B{i}")).collect();
+        let heat = vec![0.0; 10];
+        let series: Vec<BuildingSeries<'_>> = (0..n)
+            .map(|i| BuildingSeries {
+                name: &names[i],
+                temp_k: &temps[i],
+                setpoint_k: &set,
+                heat_w: &heat,
+            })
+            .collect();
+        let m = compute(&series, &heat, 3600.0);
+        assert_eq!(m.buildings.len(), n);
+        // Nine intervals of (i mod 7) K: the worst is building 6, first of
+        // the deficit-6 buildings.
+        assert_relative_eq!(m.max_discomfort_k_h, 54.0, epsilon = 1e-9);
+        assert_eq!(m.max_discomfort_building.as_deref(), Some("B6"));
+        let mean = (0..n).map(|i| 9.0 * (i % 7) as f64).sum::<f64>() / n as f64;
+        assert_relative_eq!(m.mean_discomfort_k_h, mean, epsilon = 1e-9);
+        assert_relative_eq!(m.max_fall_below_initial_k, 10.0, epsilon = 1e-9);
+        assert_eq!(m.max_fall_building.as_deref(), Some("B10"));
+        for (i, b) in m.buildings.iter().enumerate() {
+            assert_eq!(b.name, names[i]);
+            assert_relative_eq!(b.discomfort_k_h, 9.0 * (i % 7) as f64, epsilon = 1e-9);
+            assert_relative_eq!(b.max_fall_below_initial_k, (i % 11) as f64, epsilon = 1e-9);
+        }
+    }
+
+    #[test]
+    fn no_fall_names_no_building_and_the_aggregates_come_first_in_json() {
+        let temp = [290.0, 290.5, 291.0];
+        let a = BuildingSeries {
+            name: "A",
+            temp_k: &temp,
+            setpoint_k: &temp,
+            heat_w: &[0.0; 3],
+        };
+        let m = compute(&[a], &[0.0; 3], 900.0);
+        assert_eq!(m.max_fall_below_initial_k, 0.0);
+        assert_eq!(m.max_fall_building, None);
+        let text = serde_json::to_string(&m).expect("JSON");
+        let at = |key: &str| text.find(key).unwrap_or(usize::MAX);
+        assert!(
+            at("\"mean_discomfort_k_h\"") < at("\"buildings\""),
+            "{text}"
+        );
+        assert!(at("\"efficiency\"") < at("\"buildings\""), "{text}");
     }
 }
