@@ -66,6 +66,8 @@ fn open_loop_24h_writes_every_output_and_identical_results_twice() {
         "summary.json",
         "temperatures.png",
         "temperatures.svg",
+        "temperature_deviation.png",
+        "temperature_deviation.svg",
         "user_flows.png",
         "user_flows.svg",
         "producer.png",

@@ -1,0 +1,782 @@
+//! The plots of a run, as PNG and SVG (plotters), in the look of the
+//! paper's figures: time in hours, temperatures in °C, legends, axis labels
+//! with units.
+//!
+//! * `temperatures`: up to [`MAX_BUILDINGS_ONE_BY_ONE`] buildings, every
+//!   building's T_b (solid) against its set-point (dashed, same colour; one
+//!   black dashed line when all share one). With more buildings one line
+//!   each is unreadable: the band of T_b over the buildings at each t_k
+//!   (min to max, shaded) and its median (solid); the set-point as one
+//!   dashed line when all buildings share it, else the highest and the
+//!   lowest set-point at each t_k (two dashed lines: the set-points' band).
+//!   Which building is where inside the band is the next plot's job.
+//! * `temperature_deviation` (at any N): a heat map of T_b − T_set,
+//!   building (network order, the first at the top) × time, on a diverging
+//!   scale centred at 0 K (blue below the set-point, red above) with a
+//!   colour bar; a cell [t_k, t_k+1) shows the deviation at t_k, the sample
+//!   that stands for the interval in the discomfort metric.
+//! * `user_flows`: up to [`MAX_BUILDINGS_ONE_BY_ONE`] buildings, every
+//!   building's user flow ṁ_U, as the steps it is held over (ṁ_U(t_k+1) is
+//!   the flow over [t_k, t_k+1): inputs are held). With more, a heat map of
+//!   ṁ_U over the same cells (white at 0 kg/s to dark blue): under scarcity
+//!   it shows which buildings are starved and when, which a band of flows
+//!   would hide.
+//! * `producer`: the delivered supply temperature (above) and the
+//!   producer flow, as steps (below).
+//! * `admm` (DMPC runs, [`draw_admm`]): the paper's Fig. 6 — the
+//!   shared-variable mismatch, the final primal residual ‖r‖₂ of each class
+//!   at every step on a log scale (above), and the ADMM iterations per step
+//!   against i_max (below).
+//!
+//! Text is drawn with DejaVu Sans, embedded in the binary and registered
+//! with plotters' `ab_glyph` renderer, so no system font is needed.
+
+mod heatmap;
+mod lines;
+
+use std::path::{Path, PathBuf};
+use std::sync::OnceLock;
+
+use plotters::coord::Shift;
+use plotters::prelude::*;
+use plotters::style::{register_font, FontStyle};
+
+use super::OutputError;
+use heatmap::{HeatMap, Scale};
+use lines::{Figure, Panel, Trace};
+
+/// DejaVu Sans (license in `cosim/assets/DejaVuSans-LICENSE.txt`).
+const FONT: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
+/// The family the plots ask for.
+const FAMILY: &str = "sans-serif";
+/// Size of every figure [px].
+const SIZE: (u32, u32) = (1000, 600);
+/// Size of the two-panel producer figure [px].
+const PRODUCER_SIZE: (u32, u32) = (1000, 800);
+/// The most buildings drawn one line each; above, bands and heat maps.
+pub const MAX_BUILDINGS_ONE_BY_ONE: usize = 10;
+/// Line colours (MATLAB's default order, as in the paper's figures).
+const COLOURS: [RGBColor; 7] = [
+    RGBColor(0, 114, 189),
+    RGBColor(217, 83, 25),
+    RGBColor(237, 177, 32),
+    RGBColor(126, 47, 142),
+    RGBColor(119, 172, 48),
+    RGBColor(77, 190, 238),
+    RGBColor(162, 20, 47),
+];
+
+/// One building's series at t_0..t_n (SI).
+#[derive(Debug, Clone, Copy)]
+pub struct BuildingTrace<'a> {
+    /// The building's name.
+    pub name: &'a str,
+    /// T_b [K].
+    pub temp_k: &'a [f64],
+    /// T_set [K].
+    pub setpoint_k: &'a [f64],
+    /// ṁ_U [kg/s].
+    pub user_flow_kg_s: &'a [f64],
+}
+
+/// What the plots show (SI, sampled at t_0..t_n).
+#[derive(Debug, Clone)]
+pub struct PlotData<'a> {
+    /// t_k [s].
+    pub time_s: &'a [f64],
+    /// The scenario's duration [s] (the time axis' end).
+    pub duration_s: f64,
+    /// Every building.
+    pub buildings: Vec<BuildingTrace<'a>>,
+    /// HP.T_supply [K].
+    pub supply_temp_k: &'a [f64],
+    /// HP.m_flow [kg/s].
+    pub producer_flow_kg_s: &'a [f64],
+}
+
+/// The ADMM convergence of a DMPC run, one value per decision t_0..t_n−1.
+#[derive(Debug, Clone)]
+pub struct AdmmPlotData<'a> {
+    /// t_k [s].
+    pub time_s: &'a [f64],
+    /// The scenario's duration [s] (the time axis' end).
+    pub duration_s: f64,
+    /// Final ‖r_T‖₂ [K].
+    pub primal_temp_k: &'a [f64],
+    /// Final ‖r_ṁ‖₂ [kg/s].
+    pub primal_flow_kg_s: &'a [f64],
+    /// ADMM iterations.
+    pub iterations: &'a [f64],
+    /// The iteration limit i_max.
+    pub max_iterations: usize,
+}
+
+/// Draws `admm.png` and `admm.svg` into `dir`; returns the files written.
+pub fn draw_admm(dir: &Path, data: &AdmmPlotData<'_>) -> Result<Vec<PathBuf>, OutputError> {
+    register()?;
+    let hours: Vec<f64> = data.time_s.iter().map(|t| t / 3600.0).collect();
+    let positive = |y: &[f64]| -> Vec<(f64, f64)> {
+        hours
+            .iter()
+            .zip(y)
+            .filter(|(_, v)| v.is_finite() && **v > 0.0)
+            .map(|(t, v)| (*t, *v))
+            .collect()
+    };
+    // Iterations over [t_k, t_k+1), the last one to the end of the run.
+    let mut ends = hours.clone();
+    ends.push(data.duration_s / 3600.0);
+    let mut iterations = data.iterations.to_vec();
+    if let Some(last) = iterations.last().copied() {
+        iterations.push(last);
+    }
+    // Iteration limits are small: the conversion is exact.
+    let limit = data.max_iterations as f64;
+    let figure = Figure {
+        panels: vec![
+            Panel {
+                title: "Shared-variable mismatch (final primal residual per step)".to_owned(),
+                y_label: "‖r‖₂ [K], [kg/s]".to_owned(),
+                traces: vec![
+                    Trace::line(
+                        "r_T [K]".to_owned(),
+                        positive(data.primal_temp_k),
+                        COLOURS[0],
+                    ),
+                    Trace::line(
+                        "r_ṁ [kg/s]".to_owned(),
+                        positive(data.primal_flow_kg_s),
+                        COLOURS[1],
+                    ),
+                ],
+                log_y: true,
+            },
+            Panel {
+                title: "ADMM iterations per step".to_owned(),
+                y_label: "Iterations".to_owned(),
+                traces: vec![
+                    Trace::line(
+                        "iterations".to_owned(),
+                        stairs_from_start(&ends, &iterations, |v| v),
+                        COLOURS[0],
+                    ),
+                    Trace::dashed(
+                        "i_max".to_owned(),
+                        vec![(0.0, limit), (data.duration_s / 3600.0, limit)],
+                        BLACK,
+                    ),
+                ],
+                log_y: false,
+            },
+        ],
+        x_max_h: data.duration_s / 3600.0,
+    };
+    save(&figure, dir, "admm", PRODUCER_SIZE)
+}
+
+/// Draws every plot into `dir`; returns the files written.
+pub fn draw(dir: &Path, data: &PlotData<'_>) -> Result<Vec<PathBuf>, OutputError> {
+    register()?;
+    let hours: Vec<f64> = data.time_s.iter().map(|t| t / 3600.0).collect();
+    let x_max_h = data.duration_s / 3600.0;
+    let at_scale = data.buildings.len() > MAX_BUILDINGS_ONE_BY_ONE;
+    let mut written = Vec::new();
+
+    let (title, temps) = if at_scale {
+        (
+            format!(
+                "Building temperatures (min, median, max over {} buildings)",
+                data.buildings.len()
+            ),
+            temperature_band(data, &hours),
+        )
+    } else {
+        (
+            "Building temperatures".to_owned(),
+            temperature_lines(data, &hours),
+        )
+    };
+    let temperatures = Figure {
+        panels: vec![Panel {
+            title,
+            y_label: "Temperature [°C]".to_owned(),
+            traces: temps,
+            log_y: false,
+        }],
+        x_max_h,
+    };
+    written.extend(save(&temperatures, dir, "temperatures", SIZE)?);
+
+    let size = heat_map_size(data.buildings.len());
+    // Cell k is [t_k, t_k+1): the deviation sampled at t_k.
+    let deviation = heat_map(
+        data,
+        &hours,
+        "Building temperature deviation from the set-point",
+        "T_b − T_set [K]",
+        Scale::Diverging,
+        |b, k| b.temp_k.get(k).zip(b.setpoint_k.get(k)).map(|(t, s)| t - s),
+    );
+    written.extend(save(&deviation, dir, "temperature_deviation", size)?);
+
+    if at_scale {
+        // The flow over [t_k, t_k+1) is read at t_k+1.
+        let flows = heat_map(
+            data,
+            &hours,
+            "User flows",
+            "ṁ_U [kg/s]",
+            Scale::Sequential,
+            |b, k| b.user_flow_kg_s.get(k + 1).copied(),
+        );
+        written.extend(save(&flows, dir, "user_flows", size)?);
+    } else {
+        let colour = |i: usize| COLOURS[i % COLOURS.len()];
+        let flows = data
+            .buildings
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                Trace::line(
+                    format!("ṁ_U {}", b.name),
+                    stairs_from_end(&hours, b.user_flow_kg_s),
+                    colour(i),
+                )
+            })
+            .collect();
+        let user_flows = Figure {
+            panels: vec![Panel {
+                title: "User flows".to_owned(),
+                y_label: "Flow [kg/s]".to_owned(),
+                traces: flows,
+                log_y: false,
+            }],
+            x_max_h,
+        };
+        written.extend(save(&user_flows, dir, "user_flows", SIZE)?);
+    }
+
+    let producer = Figure {
+        panels: vec![
+            Panel {
+                title: "Producer supply temperature".to_owned(),
+                y_label: "Temperature [°C]".to_owned(),
+                traces: vec![Trace::line(
+                    "T_HP".to_owned(),
+                    points(&hours, data.supply_temp_k, celsius),
+                    COLOURS[0],
+                )],
+                log_y: false,
+            },
+            Panel {
+                title: "Producer flow".to_owned(),
+                y_label: "Flow [kg/s]".to_owned(),
+                traces: vec![Trace::line(
+                    "ṁ_HP".to_owned(),
+                    stairs_from_end(&hours, data.producer_flow_kg_s),
+                    COLOURS[1],
+                )],
+                log_y: false,
+            },
+        ],
+        x_max_h,
+    };
+    written.extend(save(&producer, dir, "producer", PRODUCER_SIZE)?);
+    Ok(written)
+}
+
+/// Whether every building has the same set-point series.
+fn shared_setpoint(data: &PlotData<'_>) -> bool {
+    data.buildings
+        .windows(2)
+        .all(|w| w[0].setpoint_k == w[1].setpoint_k)
+}
+
+/// One solid T_b line per building, with the set-points dashed.
+fn temperature_lines(data: &PlotData<'_>, hours: &[f64]) -> Vec<Trace> {
+    let colour = |i: usize| COLOURS[i % COLOURS.len()];
+    let mut temps: Vec<Trace> = data
+        .buildings
+        .iter()
+        .enumerate()
+        .map(|(i, b)| {
+            Trace::line(
+                format!("T_b {}", b.name),
+                points(hours, b.temp_k, celsius),
+                colour(i),
+            )
+        })
+        .collect();
+    match data.buildings.first() {
+        Some(first) if shared_setpoint(data) => temps.push(Trace::dashed(
+            "T_set".to_owned(),
+            stairs_from_start(hours, first.setpoint_k, celsius),
+            BLACK,
+        )),
+        _ => temps.extend(data.buildings.iter().enumerate().map(|(i, b)| {
+            Trace::dashed(
+                format!("T_set {}", b.name),
+                stairs_from_start(hours, b.setpoint_k, celsius),
+                colour(i),
+            )
+        })),
+    }
+    temps
+}
+
+/// The band of T_b over the buildings (min to max) and its median, with
+/// the set-point (shared) or the band of set-points (highest, lowest).
+fn temperature_band(data: &PlotData<'_>, hours: &[f64]) -> Vec<Trace> {
+    let temps: Vec<&[f64]> = data.buildings.iter().map(|b| b.temp_k).collect();
+    let band = Envelope::of(&temps);
+    let mut traces = vec![
+        Trace::band(
+            format!("T_b min … max ({} buildings)", data.buildings.len()),
+            points(hours, &band.min, celsius),
+            points(hours, &band.max, celsius),
+            COLOURS[0],
+        ),
+        Trace::line(
+            "T_b median".to_owned(),
+            points(hours, &band.median, celsius),
+            COLOURS[0],
+        ),
+    ];
+    let setpoints: Vec<&[f64]> = data.buildings.iter().map(|b| b.setpoint_k).collect();
+    let set = Envelope::of(&setpoints);
+    if shared_setpoint(data) {
+        traces.push(Trace::dashed(
+            "T_set".to_owned(),
+            stairs_from_start(hours, &set.max, celsius),
+            BLACK,
+        ));
+    } else {
+        traces.push(Trace::dashed(
+            "T_set highest".to_owned(),
+            stairs_from_start(hours, &set.max, celsius),
+            BLACK,
+        ));
+        traces.push(Trace::dashed(
+            "T_set lowest".to_owned(),
+            stairs_from_start(hours, &set.min, celsius),
+            RGBColor(110, 110, 110),
+        ));
+    }
+    traces
+}
+
+/// A heat map of `value(building, k)` over the intervals [t_k, t_k+1).
+fn heat_map(
+    data: &PlotData<'_>,
+    hours: &[f64],
+    title: &str,
+    value_label: &str,
+    scale: Scale,
+    value: impl Fn(&BuildingTrace<'_>, usize) -> Option<f64>,
+) -> HeatMap {
+    let intervals = hours.len().saturating_sub(1);
+    HeatMap {
+        title: title.to_owned(),
+        value_label: value_label.to_owned(),
+        rows: data.buildings.iter().map(|b| b.name.to_owned()).collect(),
+        edges_h: hours.to_vec(),
+        values: data
+            .buildings
+            .iter()
+            .map(|b| {
+                (0..intervals)
+                    .map(|k| value(b, k).unwrap_or(f64::NAN))
+                    .collect()
+            })
+            .collect(),
+        scale,
+        x_max_h: data.duration_s / 3600.0,
+    }
+}
+
+/// A heat map's size: the standard figure up to 150 buildings, then 3 px
+/// more per building (at most 3200 px high) so that every row keeps at
+/// least one pixel.
+fn heat_map_size(buildings: usize) -> (u32, u32) {
+    let rows = u32::try_from(buildings).unwrap_or(u32::MAX);
+    (
+        SIZE.0,
+        rows.saturating_mul(3)
+            .saturating_add(150)
+            .clamp(SIZE.1, 3200),
+    )
+}
+
+/// The lowest, median and highest of several series at each index (over
+/// the finite values there; NaN where none is).
+#[derive(Debug, Clone, PartialEq)]
+struct Envelope {
+    min: Vec<f64>,
+    median: Vec<f64>,
+    max: Vec<f64>,
+}
+
+impl Envelope {
+    fn of(series: &[&[f64]]) -> Envelope {
+        let len = series.iter().map(|s| s.len()).max().unwrap_or(0);
+        let mut envelope = Envelope {
+            min: Vec::with_capacity(len),
+            median: Vec::with_capacity(len),
+            max: Vec::with_capacity(len),
+        };
+        for k in 0..len {
+            let mut at: Vec<f64> = series
+                .iter()
+                .filter_map(|s| s.get(k).copied())
+                .filter(|v| v.is_finite())
+                .collect();
+            at.sort_by(f64::total_cmp);
+            let n = at.len();
+            let (min, median, max) = match n {
+                0 => (f64::NAN, f64::NAN, f64::NAN),
+                _ if n % 2 == 1 => (at[0], at[n / 2], at[n - 1]),
+                _ => (at[0], (at[n / 2 - 1] + at[n / 2]) / 2.0, at[n - 1]),
+            };
+            envelope.min.push(min);
+            envelope.median.push(median);
+            envelope.max.push(max);
+        }
+        envelope
+    }
+}
+
+/// Something drawn the same way on either backend.
+trait Drawable {
+    fn draw<DB: DrawingBackend>(&self, root: &DrawingArea<DB, Shift>) -> Result<(), String>;
+}
+
+/// Writes `<stem>.png` and `<stem>.svg`.
+fn save(
+    item: &impl Drawable,
+    dir: &Path,
+    stem: &str,
+    size: (u32, u32),
+) -> Result<Vec<PathBuf>, OutputError> {
+    let png = dir.join(format!("{stem}.png"));
+    let svg = dir.join(format!("{stem}.svg"));
+    let plot = |path: &Path, e: String| OutputError::Plot(format!("{}: {e}", path.display()));
+    {
+        let root = BitMapBackend::new(&png, size).into_drawing_area();
+        item.draw(&root).map_err(|e| plot(&png, e))?;
+        root.present().map_err(|e| plot(&png, e.to_string()))?;
+    }
+    {
+        let root = SVGBackend::new(&svg, size).into_drawing_area();
+        item.draw(&root).map_err(|e| plot(&svg, e))?;
+        root.present().map_err(|e| plot(&svg, e.to_string()))?;
+    }
+    Ok(vec![png, svg])
+}
+
+fn register() -> Result<(), OutputError> {
+    static REGISTERED: OnceLock<bool> = OnceLock::new();
+    let ok = *REGISTERED.get_or_init(|| register_font(FAMILY, FontStyle::Normal, FONT).is_ok());
+    if ok {
+        Ok(())
+    } else {
+        Err(OutputError::Plot(
+            "the embedded font DejaVuSans.ttf cannot be read".to_owned(),
+        ))
+    }
+}
+
+/// An axis label: at most three decimals, no trailing zeros (0.6, not
+/// 0.6000000000000001; 2, not 2.000).
+fn tidy(x: f64) -> String {
+    let text = format!("{x:.3}");
+    let text = text.trim_end_matches('0').trim_end_matches('.');
+    if text == "-0" {
+        "0".to_owned()
+    } else {
+        text.to_owned()
+    }
+}
+
+fn celsius(k: f64) -> f64 {
+    models::kelvin_to_celsius(k)
+}
+
+/// (t_k, f(y_k)).
+fn points(hours: &[f64], y: &[f64], f: fn(f64) -> f64) -> Vec<(f64, f64)> {
+    hours.iter().zip(y).map(|(t, v)| (*t, f(*v))).collect()
+}
+
+/// Steps holding y_k over [t_k, t_k+1) (a piecewise-constant signal
+/// sampled at the start of each interval); the last sample is a point.
+fn stairs_from_start(hours: &[f64], y: &[f64], f: fn(f64) -> f64) -> Vec<(f64, f64)> {
+    let n = hours.len().min(y.len());
+    let mut out = Vec::with_capacity(2 * n);
+    for k in 0..n {
+        out.push((hours[k], f(y[k])));
+        if k + 1 < n {
+            out.push((hours[k + 1], f(y[k])));
+        }
+    }
+    out
+}
+
+/// Steps holding y_k+1 over [t_k, t_k+1) (a held input read at the end of
+/// its interval).
+fn stairs_from_end(hours: &[f64], y: &[f64]) -> Vec<(f64, f64)> {
+    let n = hours.len().min(y.len());
+    let mut out = Vec::with_capacity(2 * n);
+    for k in 1..n {
+        out.push((hours[k - 1], y[k]));
+        out.push((hours[k], y[k]));
+    }
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn held_inputs_are_drawn_over_the_interval_they_applied_to() {
+        let hours = [0.0, 0.25, 0.5];
+        // ṁ read at t_1 applied over [t_0, t_1).
+        assert_eq!(
+            stairs_from_end(&hours, &[9.0, 1.0, 2.0]),
+            vec![(0.0, 1.0), (0.25, 1.0), (0.25, 2.0), (0.5, 2.0)]
+        );
+        assert_eq!(
+            stairs_from_start(&hours, &[1.0, 2.0, 3.0], |v| v),
+            vec![(0.0, 1.0), (0.25, 1.0), (0.25, 2.0), (0.5, 2.0), (0.5, 3.0)]
+        );
+    }
+
+    #[test]
+    fn the_envelope_is_min_median_max_over_the_finite_values() {
+        let a = [1.0, 5.0, f64::NAN];
+        let b = [3.0, 4.0, f64::NAN];
+        let c = [2.0, f64::NAN, f64::NAN];
+        let d = [9.0, 0.0, f64::NAN];
+        let e = Envelope::of(&[&a, &b, &c, &d]);
+        // Four values: the median is the mean of the middle two.
+        assert_eq!((e.min[0], e.median[0], e.max[0]), (1.0, 2.5, 9.0));
+        // NaN left out: three values.
+        assert_eq!((e.min[1], e.median[1], e.max[1]), (0.0, 4.0, 5.0));
+        assert!(e.min[2].is_nan() && e.median[2].is_nan() && e.max[2].is_nan());
+    }
+
+    #[test]
+    fn heat_maps_grow_with_many_buildings_only() {
+        assert_eq!(heat_map_size(3), SIZE);
+        assert_eq!(heat_map_size(100), SIZE);
+        assert_eq!(heat_map_size(1000), (SIZE.0, 3150));
+        assert_eq!(heat_map_size(usize::MAX), (SIZE.0, 3200));
+    }
+
+    /// The text elements of an SVG, trimmed.
+    fn svg_texts(svg: &str) -> Vec<String> {
+        svg.split("<text")
+            .skip(1)
+            .filter_map(|t| {
+                let body = &t[t.find('>')? + 1..t.find("</text>")?];
+                Some(body.trim().to_owned())
+            })
+            .collect()
+    }
+
+    #[test]
+    fn axis_labels_are_tidy() {
+        assert_eq!(tidy(0.6000000000000001), "0.6");
+        assert_eq!(tidy(2.0), "2");
+        assert_eq!(tidy(-0.0001), "0");
+        assert_eq!(tidy(-2.5), "-2.5");
+        assert_eq!(tidy(0.125), "0.125");
+    }
+
+    #[test]
+    fn a_hundred_rows_are_labelled_every_fifth_from_the_first() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        register().expect("font");
+        let map = HeatMap {
+            title: "rows".to_owned(),
+            value_label: "v [K]".to_owned(),
+            rows: (0..100).map(models::generate::spreadsheet_name).collect(),
+            edges_h: vec![0.0, 0.5, 1.0],
+            values: (0..100).map(|i| vec![f64::from(i) - 50.0, 0.0]).collect(),
+            scale: Scale::Diverging,
+            x_max_h: 1.0,
+        };
+        let files = save(&map, dir.path(), "rows", heat_map_size(100)).expect("drawn");
+        let (_, svg) = read(&files, "rows");
+        let texts = svg_texts(&svg);
+        let has = |name: &str| texts.iter().any(|t| t == name);
+        // ≈ 5 px per row: every 5th building, A, F, K, …, CR.
+        for name in ["A", "F", "K", "CR"] {
+            assert!(has(name), "{name} is not labelled: {texts:?}");
+        }
+        for name in ["B", "E", "CV"] {
+            assert!(!has(name), "{name} is labelled: {texts:?}");
+        }
+        // 100 × 2 cells and the colour bar's strips.
+        assert!(svg.matches("<rect").count() >= 200);
+    }
+
+    /// The files of `written` with this stem: (PNG bytes, SVG text).
+    fn read(written: &[PathBuf], stem: &str) -> (Vec<u8>, String) {
+        let path = |ext: &str| {
+            written
+                .iter()
+                .find(|p| p.file_name().and_then(|n| n.to_str()) == Some(&format!("{stem}.{ext}")))
+                .unwrap_or_else(|| panic!("{stem}.{ext} not written: {written:?}"))
+        };
+        let png = std::fs::read(path("png")).expect("PNG");
+        assert!(
+            png.starts_with(b"\x89PNG\r\n\x1a\n"),
+            "{stem}.png is not a PNG"
+        );
+        assert!(png.len() > 1000, "{stem}.png is {} bytes", png.len());
+        let svg = std::fs::read_to_string(path("svg")).expect("SVG text");
+        assert!(
+            svg.contains("<svg") && svg.trim_end().ends_with("</svg>"),
+            "{stem}.svg is not an SVG"
+        );
+        (png, svg)
+    }
+
+    #[test]
+    fn plots_render_with_the_embedded_font() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let t = [0.0, 900.0, 1800.0];
+        let temp = [289.15, 290.0, 291.0];
+        let set = [291.15, 291.15, 296.15];
+        let flow = [0.0, 4.0, 5.0];
+        let data = PlotData {
+            time_s: &t,
+            duration_s: 1800.0,
+            buildings: vec![BuildingTrace {
+                name: "A",
+                temp_k: &temp,
+                setpoint_k: &set,
+                user_flow_kg_s: &flow,
+            }],
+            supply_temp_k: &temp,
+            producer_flow_kg_s: &flow,
+        };
+        let mut files = draw(dir.path(), &data).expect("plots");
+        assert_eq!(files.len(), 8);
+        let (_, temperatures) = read(&files, "temperatures");
+        assert!(temperatures.contains("T_b A"), "one line per building");
+        let (_, flows) = read(&files, "user_flows");
+        assert!(flows.contains("ṁ_U A"), "one line per building");
+        let (_, deviation) = read(&files, "temperature_deviation");
+        assert!(deviation.contains("T_b − T_set [K]"));
+        let admm = AdmmPlotData {
+            time_s: &t[..2],
+            duration_s: 1800.0,
+            primal_temp_k: &[0.5, 0.02],
+            primal_flow_kg_s: &[0.0, 1e-3],
+            iterations: &[24.0, 9.0],
+            max_iterations: 30,
+        };
+        files.extend(draw_admm(dir.path(), &admm).expect("admm plot"));
+        assert_eq!(files.len(), 10);
+        read(&files, "admm");
+    }
+
+    #[test]
+    fn thirty_buildings_are_drawn_as_a_band_and_heat_maps() {
+        let dir = tempfile::tempdir().expect("temp dir");
+        let n = 30;
+        let steps = 8;
+        let t: Vec<f64> = (0..=steps).map(|k| 900.0 * k as f64).collect();
+        // Building i starts at 15, 16, 17 °C and drifts by (i − 15) / 20 K
+        // per step; the set-point is 18 °C for all but the last building.
+        let temps: Vec<Vec<f64>> = (0..n)
+            .map(|i| {
+                (0..=steps)
+                    .map(|k| 288.15 + (i % 3) as f64 + (i as f64 - 15.0) / 20.0 * k as f64)
+                    .collect()
+            })
+            .collect();
+        let sets: Vec<Vec<f64>> = (0..n)
+            .map(|i| vec![if i + 1 == n { 293.15 } else { 291.15 }; steps + 1])
+            .collect();
+        let flows: Vec<Vec<f64>> = (0..n)
+            .map(|i| vec![8.0 * (n - i) as f64 / n as f64; steps + 1])
+            .collect();
+        let names: Vec<String> = (0..n).map(models::generate::spreadsheet_name).collect();
+        let supply = vec![323.15; steps + 1];
+        let producer = vec![150.0; steps + 1];
+        let data = PlotData {
+            time_s: &t,
+            duration_s: 7200.0,
+            buildings: (0..n)
+                .map(|i| BuildingTrace {
+                    name: &names[i],
+                    temp_k: &temps[i],
+                    setpoint_k: &sets[i],
+                    user_flow_kg_s: &flows[i],
+                })
+                .collect(),
+            supply_temp_k: &supply,
+            producer_flow_kg_s: &producer,
+        };
+        let files = draw(dir.path(), &data).expect("plots");
+        assert_eq!(files.len(), 8);
+
+        let (_, temperatures) = read(&files, "temperatures");
+        for text in [
+            "min, median, max over 30 buildings",
+            "T_b min … max (30 buildings)",
+            "T_b median",
+            // The set-points differ: their band.
+            "T_set highest",
+            "T_set lowest",
+        ] {
+            assert!(
+                temperatures.contains(text),
+                "temperatures.svg lacks {text:?}"
+            );
+        }
+        assert!(
+            !svg_texts(&temperatures).iter().any(|t| t == "T_b A"),
+            "no line per building at N = 30"
+        );
+
+        let (_, deviation) = read(&files, "temperature_deviation");
+        let texts = svg_texts(&deviation);
+        for text in [
+            "Building temperature deviation from the set-point",
+            "T_b − T_set [K]",
+            "Building (network order)",
+            // 30 rows of ≈ 17 px: every building is labelled.
+            "A",
+            "B",
+            "AD",
+            // The colour bar: −10 … +10 K (the deviations reach −8.25 K).
+            "-10",
+            "+10",
+        ] {
+            assert!(
+                texts.iter().any(|t| t == text),
+                "temperature_deviation.svg lacks {text:?}: {texts:?}"
+            );
+        }
+        // One cell per building and interval, plus the colour bar's strips.
+        let cells = deviation.matches("<rect").count();
+        assert!(
+            cells >= n * steps,
+            "{cells} rectangles for {n} × {steps} cells"
+        );
+
+        let (_, flows) = read(&files, "user_flows");
+        assert!(
+            flows.contains("ṁ_U [kg/s]"),
+            "user_flows.svg is the heat map"
+        );
+        assert!(
+            !svg_texts(&flows).iter().any(|t| t == "ṁ_U A"),
+            "no line per building at N = 30"
+        );
+        read(&files, "producer");
+    }
+}
