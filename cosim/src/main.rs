@@ -127,7 +127,8 @@ enum NetworkShape {
     /// producer's flow limit 5 kg/s per building (its reactive nominal
     /// flows scaled alike). Writes pretty JSON, replacing FILE.
     Line {
-        /// Number of buildings N, from 1 to 1000.
+        /// Number of buildings N, from 1 to 200 (the producer's 5N kg/s
+        /// stays within the plausible 1000 kg/s).
         #[arg(long)]
         buildings: usize,
         /// The network file to write, e.g. `scenarios/networks/line-30.json`.

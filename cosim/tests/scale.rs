@@ -72,7 +72,7 @@ fn the_generator_refuses_no_buildings_and_writes_nothing() {
     assert!(!run.status.success());
     let message = text(&run.stderr);
     assert!(
-        message.contains("buildings = 0") && message.contains("from 1 to 1000"),
+        message.contains("buildings = 0") && message.contains("from 1 to 200"),
         "{message}"
     );
     assert!(!out.exists());

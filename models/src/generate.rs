@@ -18,17 +18,20 @@
 //! then AA, AB, …, AZ, BA, …, ZZ, AAA, ….
 
 use crate::error::ModelError;
+use crate::limits::ParamKind;
 use crate::network::{Building, Network};
 
 /// Producer flow limit per building of a generated line [kg/s] (SPEC §6.1).
 pub const PRODUCER_FLOW_PER_BUILDING_KG_S: f64 = 5.0;
 
-/// The largest line [`line`] generates. The plant has 6 N + 2 states and
-/// its exact stepper exponentiates (6 N + 2)² matrices: at N = 1000 that is
-/// 6002 states, already far beyond what the controllers and the
-/// co-simulation have been run at (N ≤ 100); a larger N is almost surely a
-/// typing mistake.
-pub const MAX_LINE_BUILDINGS: usize = 1000;
+/// The largest line [`line`] generates: 200 buildings, whose producer limit
+/// of 5 kg/s each (1000 kg/s) is the most [`ParamKind::ProducerMaxFlow`]
+/// finds plausible. That is twice the largest network the controllers and
+/// the co-simulation have been run at (N = 100; the plant then has
+/// 6 N + 2 = 1202 states); a larger N is almost surely a typing mistake.
+// A whole number of buildings well inside usize: the cast is exact.
+pub const MAX_LINE_BUILDINGS: usize =
+    (ParamKind::ProducerMaxFlow.range().max / PRODUCER_FLOW_PER_BUILDING_KG_S) as usize;
 
 /// The name of the building at position `index` (from 0) in spreadsheet
 /// order: 0 → A, 25 → Z, 26 → AA, 51 → AZ, 52 → BA, 701 → ZZ, 702 → AAA
@@ -76,7 +79,7 @@ pub fn line(template: &Network, buildings: usize) -> Result<Network, ModelError>
             "a finite number > 0 (the reactive flows scale by it)",
         ));
     }
-    // At most 1000 buildings: the conversion is exact.
+    // At most 200 buildings: the conversion is exact.
     let max_flow_kg_s = PRODUCER_FLOW_PER_BUILDING_KG_S * buildings as f64;
     // Multiply first: paper-3's 15 and 1.5 kg/s then scale exactly.
     let scale = |flow_kg_s: f64| flow_kg_s * max_flow_kg_s / template_max;
@@ -126,7 +129,7 @@ mod tests {
 
     #[test]
     fn spreadsheet_names_are_distinct_and_ordered_by_length_then_letters() {
-        let names: Vec<String> = (0..MAX_LINE_BUILDINGS).map(spreadsheet_name).collect();
+        let names: Vec<String> = (0..20_000).map(spreadsheet_name).collect();
         for pair in names.windows(2) {
             let (a, b) = (&pair[0], &pair[1]);
             assert!(

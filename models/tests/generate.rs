@@ -57,8 +57,16 @@ fn zero_and_absurd_sizes_are_refused_naming_the_limit() {
             matches!(&err, ModelError::Invalid { field, value, .. } if field == "buildings" && *value == n.to_string()),
             "{err}"
         );
-        assert!(err.to_string().contains("from 1 to 1000"), "{err}");
+        assert!(err.to_string().contains("from 1 to 200"), "{err}");
     }
+}
+
+#[test]
+fn the_largest_line_is_a_valid_network() {
+    assert_eq!(MAX_LINE_BUILDINGS, 200);
+    let network = line(&paper_network(), MAX_LINE_BUILDINGS).expect("line-200");
+    assert_eq!(network.producer.max_flow_kg_s, 1000.0);
+    assert_eq!(network.buildings[199].name, "GR");
 }
 
 #[test]

@@ -24,7 +24,7 @@ use fs4::FileExt;
 pub const LOCK_FILE: &str = ".lock";
 
 /// Every file `dhn run` writes into its folder (besides `instances/`).
-pub const OUTPUT_FILES: [&str; 15] = [
+pub const OUTPUT_FILES: [&str; 17] = [
     "results.csv",
     "timings.csv",
     "summary.json",
@@ -36,6 +36,8 @@ pub const OUTPUT_FILES: [&str; 15] = [
     "coordination.svg",
     "temperatures.png",
     "temperatures.svg",
+    "temperature_deviation.png",
+    "temperature_deviation.svg",
     "user_flows.png",
     "user_flows.svg",
     "producer.png",

@@ -722,6 +722,14 @@ mod tests {
         };
         let files = draw(dir.path(), &data).expect("plots");
         assert_eq!(files.len(), 8);
+        // A later run into the same folder clears them.
+        for f in &files {
+            let name = f.file_name().and_then(|n| n.to_str()).expect("a name");
+            assert!(
+                super::super::folder::OUTPUT_FILES.contains(&name),
+                "{name} is not in folder::OUTPUT_FILES"
+            );
+        }
 
         let (_, temperatures) = read(&files, "temperatures");
         for text in [
