@@ -367,6 +367,19 @@ impl CmpcInstance {
     }
 }
 
+#[cfg(test)]
+impl CmpcInstance {
+    /// The instance's network model, horizon and stacked start (for the
+    /// solvers' tests).
+    pub(crate) fn nlp(&self) -> (impl Dynamics, Horizon, Vec<f64>) {
+        let problem = CentralizedProblem::new(&self.network, self.sample_time_s, self.tuning)
+            .expect("a valid instance");
+        let (model, h) = problem.build(&self.locals);
+        let z = problem.stack(&self.start);
+        (model, h, z)
+    }
+}
+
 /// The centralized controller.
 #[derive(Debug)]
 pub struct Cmpc {
@@ -422,7 +435,7 @@ impl Controller for Cmpc {
     }
 
     fn diagnostic_names(&self) -> Vec<String> {
-        ["status", "sqp_iterations", "fallback", "plan_cost"]
+        ["status", "iterations", "fallback", "plan_cost"]
             .map(str::to_owned)
             .to_vec()
     }

@@ -41,7 +41,41 @@ struct Derivatives {
     second: Vec<((usize, usize), Vec<f64>)>,
 }
 
-fn derivatives(dynamics: &dyn Dynamics, p: &Point<'_>, with_second: bool) -> Derivatives {
+/// The pairs (a < b) of a block's variables whose second derivative is not
+/// identically zero, found at a generic point (for a multi-affine model a
+/// mixed derivative that vanishes there vanishes everywhere, but for a
+/// coincidence of measure zero).
+pub(crate) fn second_pattern(
+    dynamics: &dyn Dynamics,
+    block: usize,
+    nx: usize,
+    nu: usize,
+) -> Vec<(usize, usize)> {
+    let generic: Vec<f64> = (0..nx + nu)
+        .map(|i| 1.0 + 0.1 * i as f64 + 0.013 * (i * i) as f64)
+        .collect();
+    let p = Point {
+        k: 0,
+        block,
+        x: &generic[..nx],
+        u: &generic[nx..],
+        x_index: vec![None; nx],
+        u_index: vec![],
+    };
+    derivatives(dynamics, &p, true, None)
+        .second
+        .into_iter()
+        .filter(|(_, d2)| d2.iter().any(|v| *v != 0.0))
+        .map(|(pair, _)| pair)
+        .collect()
+}
+
+fn derivatives(
+    dynamics: &dyn Dynamics,
+    p: &Point<'_>,
+    with_second: bool,
+    pairs: Option<&[(usize, usize)]>,
+) -> Derivatives {
     let nx = p.x.len();
     let mut v: Vec<f64> = p.x.iter().chain(p.u).copied().collect();
     let m = v.len();
@@ -62,18 +96,30 @@ fn derivatives(dynamics: &dyn Dynamics, p: &Point<'_>, with_second: bool) -> Der
         .map(|fa| fa.iter().zip(&f).map(|(x, y)| x - y).collect())
         .collect();
     let mut second = Vec::new();
+    let mut pair = |a: usize, b: usize, v: &mut Vec<f64>| {
+        v[a] += 1.0;
+        v[b] += 1.0;
+        let fab = eval(v);
+        v[a] -= 1.0;
+        v[b] -= 1.0;
+        let d: Vec<f64> = (0..nx)
+            .map(|i| fab[i] - shifted[a][i] - shifted[b][i] + f[i])
+            .collect();
+        second.push(((a, b), d));
+    };
     if with_second {
-        for a in 0..m {
-            for b in a + 1..m {
-                v[a] += 1.0;
-                v[b] += 1.0;
-                let fab = eval(&v);
-                v[a] -= 1.0;
-                v[b] -= 1.0;
-                let d: Vec<f64> = (0..nx)
-                    .map(|i| fab[i] - shifted[a][i] - shifted[b][i] + f[i])
-                    .collect();
-                second.push(((a, b), d));
+        match pairs {
+            Some(pairs) => {
+                for &(a, b) in pairs {
+                    pair(a, b, &mut v);
+                }
+            }
+            None => {
+                for a in 0..m {
+                    for b in a + 1..m {
+                        pair(a, b, &mut v);
+                    }
+                }
             }
         }
     }
@@ -94,6 +140,21 @@ pub(crate) struct IntervalPart {
     /// a < global b, value) in the order computed (zero when no multipliers
     /// were given: the pattern alone).
     pub curvature: Vec<((usize, usize), f64)>,
+    /// With [`Curvature::Raw`]: every pair's second derivatives of the
+    /// block's rows of r_k, ((global a < global b), ∂²r_i/∂a∂b per row i).
+    pub second: Vec<((usize, usize), Vec<f64>)>,
+}
+
+/// What curvature a linearization computes.
+#[derive(Debug, Clone, Copy)]
+pub(crate) enum Curvature<'a> {
+    /// The pattern only (zero values).
+    Pattern,
+    /// Σ y_i ∇²r_i for these multipliers (one per residual row).
+    Weighted(&'a [f64]),
+    /// The second derivatives themselves, for multipliers given later
+    /// ([`Linearization::weight`]).
+    Raw,
 }
 
 /// The dynamics linearized at an iterate.
@@ -122,6 +183,28 @@ pub(crate) fn linearize(
     z: &[f64],
     y: Option<&[f64]>,
 ) -> Linearization {
+    let curvature = match y {
+        Some(y) => Curvature::Weighted(y),
+        None => Curvature::Pattern,
+    };
+    linearize_with(horizon, dynamics, z, curvature, None)
+}
+
+/// [`linearize`] with the curvature asked for; `patterns`, per block, the
+/// only pairs whose second derivatives are taken ([`second_pattern`]).
+pub(crate) fn linearize_with(
+    horizon: &Horizon,
+    dynamics: &dyn Dynamics,
+    z: &[f64],
+    curvature: Curvature<'_>,
+    patterns: Option<&[Vec<(usize, usize)>]>,
+) -> Linearization {
+    let y = match curvature {
+        Curvature::Weighted(y) => Some(y),
+        Curvature::Pattern | Curvature::Raw => None,
+    };
+    let raw = matches!(curvature, Curvature::Raw);
+    let with_second = y.is_some() || raw;
     let nx = dynamics.state_count();
     let blocks = dynamics.blocks();
     let (trapezoidal, factor) = discretization_factor(horizon);
@@ -164,15 +247,17 @@ pub(crate) fn linearize(
                     u_index,
                 }
             };
-            let mut points = vec![(&next, derivatives(dynamics, &next, y.is_some()))];
+            let pairs = patterns.map(|p| p[b].as_slice());
+            let mut points = vec![(&next, derivatives(dynamics, &next, with_second, pairs))];
             if trapezoidal {
-                points.push((&prev, derivatives(dynamics, &prev, y.is_some())));
+                points.push((&prev, derivatives(dynamics, &prev, with_second, pairs)));
             }
             let mut part = IntervalPart {
                 next: Vec::with_capacity(nxb * nxb),
                 prev: Vec::with_capacity(if k > 0 { nxb * nxb } else { 0 }),
                 input: Vec::with_capacity(nxb * nub),
                 curvature: Vec::new(),
+                second: Vec::new(),
             };
             for i in 0..nxb {
                 let rate: f64 = points.iter().map(|(_, d)| d.f[i]).sum();
@@ -218,6 +303,10 @@ pub(crate) fn linearize(
                         None => 0.0,
                     };
                     part.curvature.push(((ga.min(gb), ga.max(gb)), h));
+                    if raw {
+                        let scaled = d2.iter().map(|v| -factor * v).collect();
+                        part.second.push(((ga.min(gb), ga.max(gb)), scaled));
+                    }
                 }
             }
             interval.push(part);
@@ -261,6 +350,24 @@ impl Linearization {
             }
         }
         entries
+    }
+
+    /// Sets every part's curvature to Σ y_i ∇²r_i for the multipliers `y`
+    /// (one per residual row), from the raw second derivatives.
+    pub fn weight(&mut self, y: &[f64], state_count: usize) {
+        for (k, interval) in self.parts.iter_mut().enumerate() {
+            for (block, part) in self.blocks.iter().zip(interval.iter_mut()) {
+                let row = k * state_count + block.states.start;
+                part.curvature = part
+                    .second
+                    .iter()
+                    .map(|(pair, d2)| {
+                        let h: f64 = d2.iter().enumerate().map(|(i, v)| y[row + i] * v).sum();
+                        (*pair, h)
+                    })
+                    .collect();
+            }
+        }
     }
 
     /// The curvature as (a < b, value) entries, summed over intervals and
@@ -316,7 +423,7 @@ pub(crate) fn roll_out(
                     x_index: vec![None; nxb],
                     u_index: vec![],
                 };
-                let d = derivatives(dynamics, &point, false);
+                let d = derivatives(dynamics, &point, false, None);
                 let jac = DMatrix::from_fn(nxb, nxb, |i, j| {
                     (if i == j { 1.0 } else { 0.0 }) - factor * d.first[j][i]
                 });

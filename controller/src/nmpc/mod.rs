@@ -2,6 +2,8 @@
 //! prediction model, solved by SQP with Clarabel QPs in a condensed or a
 //! sparse layout.
 
+mod blocks;
+mod interior;
 mod linearization;
 mod problem;
 mod qp;
@@ -9,7 +11,7 @@ mod sqp;
 
 pub use problem::{Block, Discretization, Dynamics, Horizon, LinearRow};
 pub use qp::QpError;
-pub use sqp::{QpLayout, Sqp, SqpResult, SqpSettings, Termination, MAX_SQP_ITERATIONS};
+pub use sqp::{NlpMethod, QpLayout, Sqp, SqpResult, SqpSettings, Termination, MAX_SQP_ITERATIONS};
 
 #[cfg(test)]
 pub(crate) use linearization::{linearize, residual as residual_for_tests};

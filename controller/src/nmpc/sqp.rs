@@ -29,6 +29,21 @@ use super::problem::{Dynamics, Horizon};
 use super::qp::{condensed, sparse, QpError, QpSolution};
 use crate::error::{positive, ControllerError};
 
+/// Which method solves the NLP.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum NlpMethod {
+    /// The interior-point method for a model of several blocks (a
+    /// network), the SQP for one block.
+    #[default]
+    Auto,
+    /// Sequential quadratic programming on Clarabel.
+    Sqp,
+    /// The interior-point method with the sweep along the blocks (the SQP
+    /// where a problem does not fit it).
+    InteriorPoint,
+}
+
 /// Which QP layout the SQP uses.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "snake_case")]
@@ -46,26 +61,33 @@ pub enum QpLayout {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SqpSettings {
-    /// Iteration limit.
+    /// Iteration limit of the SQP.
     pub max_iterations: usize,
+    /// Iteration limit of the interior-point method (its iterations are
+    /// one Newton system each, cheaper than an SQP iteration's QP).
+    pub interior_max_iterations: usize,
     /// Relative tolerance of the stopping rule.
     pub tolerance: f64,
     /// Sufficient-decrease constant of the line search.
     pub armijo: f64,
     /// Smallest step length tried.
     pub min_step: f64,
-    /// The QP layout.
+    /// The QP layout of the SQP.
     pub qp_layout: QpLayout,
+    /// The method.
+    pub method: NlpMethod,
 }
 
 impl Default for SqpSettings {
     fn default() -> Self {
         SqpSettings {
             max_iterations: 30,
+            interior_max_iterations: 100,
             tolerance: 1e-6,
             armijo: 1e-4,
             min_step: 1e-6,
             qp_layout: QpLayout::Auto,
+            method: NlpMethod::Auto,
         }
     }
 }
@@ -76,12 +98,17 @@ pub const MAX_SQP_ITERATIONS: usize = 10_000;
 impl SqpSettings {
     /// Checks the settings; errors name the field.
     pub fn validate(&self) -> Result<(), ControllerError> {
-        if !(1..=MAX_SQP_ITERATIONS).contains(&self.max_iterations) {
-            return Err(ControllerError::invalid(
-                "max_iterations",
-                self.max_iterations,
-                format!("an integer from 1 to {MAX_SQP_ITERATIONS}"),
-            ));
+        for (name, v) in [
+            ("max_iterations", self.max_iterations),
+            ("interior_max_iterations", self.interior_max_iterations),
+        ] {
+            if !(1..=MAX_SQP_ITERATIONS).contains(&v) {
+                return Err(ControllerError::invalid(
+                    name,
+                    v,
+                    format!("an integer from 1 to {MAX_SQP_ITERATIONS}"),
+                ));
+            }
         }
         for (name, v) in [
             ("tolerance", self.tolerance),
@@ -192,6 +219,9 @@ struct Qps<Q> {
 pub struct Sqp {
     condensed: Qps<condensed::Qp>,
     sparse: Qps<sparse::Qp>,
+    /// The interior-point method's multipliers of the last solve (its warm
+    /// start for the next, shifted problem).
+    interior: super::interior::Memory,
 }
 
 /// The linear equalities with a term on a state: after a roll-out they may
@@ -282,6 +312,18 @@ impl Sqp {
     ) -> SqpResult {
         let n = horizon.variable_count();
         let blocks = dynamics.blocks();
+        let interior = match settings.method {
+            NlpMethod::Auto => blocks.len() > 1,
+            NlpMethod::Sqp => false,
+            NlpMethod::InteriorPoint => true,
+        };
+        if interior {
+            if let Ok(result) =
+                super::interior::solve(horizon, dynamics, z0, settings, &mut self.interior)
+            {
+                return result;
+            }
+        }
         let sparse_layout = match settings.qp_layout {
             QpLayout::Auto => blocks.len() > 1,
             QpLayout::Condensed => false,

@@ -33,8 +33,9 @@ use clarabel::algebra::CscMatrix;
 use nalgebra::{DMatrix, DVector};
 
 use super::{raise_eigenvalues, rows, ClarabelQp, QpError, QpSolution, Workspace};
+use crate::nmpc::blocks::{local_indices, BlockDynamics, Placement, Reduction};
 use crate::nmpc::linearization::Linearization;
-use crate::nmpc::problem::{Block, Horizon};
+use crate::nmpc::problem::Horizon;
 
 /// The sparsity structure that decides whether Clarabel's workspace can be
 /// updated in place: the patterns of P and A and the number of equalities.
@@ -92,38 +93,6 @@ impl Triplets {
     }
 }
 
-/// Where a block's variables sit in z: its states of x_1 … x_K and its
-/// inputs of u_0 … u_{K−1}, step-major (the block's local order).
-struct Placement {
-    states: Vec<usize>,
-    inputs: Vec<usize>,
-}
-
-impl Placement {
-    fn of(horizon: &Horizon, block: &Block) -> Self {
-        let k = horizon.steps;
-        Placement {
-            states: (1..=k)
-                .flat_map(|s| block.states.clone().map(move |i| (s, i)))
-                .map(|(s, i)| horizon.state(s, i))
-                .collect(),
-            inputs: (0..k)
-                .flat_map(|s| block.inputs.clone().map(move |j| (s, j)))
-                .map(|(s, j)| horizon.input(s, j))
-                .collect(),
-        }
-    }
-
-    fn all(&self) -> impl Iterator<Item = usize> + '_ {
-        self.states.iter().chain(&self.inputs).copied()
-    }
-}
-
-/// A row-major r × c block as a matrix.
-fn matrix(rows: usize, cols: usize, values: &[f64]) -> DMatrix<f64> {
-    DMatrix::from_row_slice(rows, cols, values)
-}
-
 /// One block's share of the QP: its reduced Hessian (convexified), reduced
 /// gradient, the maps T, t, its full-space Hessian and gradient.
 struct Reduced {
@@ -169,17 +138,11 @@ impl Qp {
             .iter()
             .map(|b| Placement::of(horizon, b))
             .collect();
-        // Local index of every variable within its block.
-        let mut local = vec![usize::MAX; n];
-        for p in &placements {
-            for (l, g) in p.all().enumerate() {
-                local[g] = l;
-            }
-        }
+        let local = local_indices(n, &placements);
         let mut reduced = Vec::with_capacity(lin.blocks.len());
         let mut maps = Vec::with_capacity(lin.blocks.len());
-        for (b, (block, place)) in lin.blocks.iter().zip(&placements).enumerate() {
-            let (map, red) = reduce(horizon, lin, b, block, place, &local, &gradient)?;
+        for (b, place) in placements.iter().enumerate() {
+            let (map, red) = reduce(horizon, lin, b, place, &local, &gradient)?;
             maps.push(map);
             reduced.push(red);
         }
@@ -284,125 +247,21 @@ fn reduce(
     horizon: &Horizon,
     lin: &Linearization,
     b: usize,
-    block: &Block,
     place: &Placement,
     local: &[usize],
     gradient: &[f64],
 ) -> Result<(BlockDynamics, Reduced), QpError> {
-    let steps = horizon.steps;
-    let nx = horizon.state_count();
-    let (nxb, nub) = (block.states.len(), block.inputs.len());
-    let map = BlockDynamics::new(lin, b, nxb, nub);
-    let residual: Vec<f64> = (0..steps)
-        .flat_map(|k| (0..nxb).map(move |i| (k, i)))
-        .map(|(k, i)| lin.residual[k * nx + block.states.start + i])
-        .collect();
-    let (s, s0) = map.solve_states(&residual)?;
-    let (nxl, nul) = (place.states.len(), place.inputs.len());
-    let nl = nxl + nul;
-    let mut h = DMatrix::<f64>::zeros(nl, nl);
-    for (l, gidx) in place.all().enumerate() {
-        h[(l, l)] = 2.0 * horizon.weights[gidx];
-    }
-    for part in lin.parts.iter().map(|interval| &interval[b]) {
-        for ((ga, gb), v) in &part.curvature {
-            let (la, lb) = (local[*ga], local[*gb]);
-            h[(la, lb)] += v;
-            if la != lb {
-                h[(lb, la)] += v;
-            }
-        }
-    }
-    let g = DVector::from_iterator(nl, place.all().map(|i| gradient[i]));
-    let mut t_mat = DMatrix::<f64>::zeros(nl, nul);
-    t_mat.view_mut((0, 0), (nxl, nul)).copy_from(&s);
-    for j in 0..nul {
-        t_mat[(nxl + j, j)] = 1.0;
-    }
-    let mut t_vec = DVector::<f64>::zeros(nl);
-    t_vec.rows_mut(0, nxl).copy_from(&s0);
-    let mut h_red = t_mat.transpose() * (&h * &t_mat);
-    let g_red = t_mat.transpose() * (&h * &t_vec + &g);
-    h_red = (&h_red + h_red.transpose()) * 0.5;
+    let reduction =
+        Reduction::of(horizon, lin, b, place, local, gradient).ok_or(QpError::SingularDynamics)?;
+    let mut h_red = reduction.w;
     convexify(&mut h_red);
-    Ok((map, Reduced { h, g, h_red, g_red }))
-}
-
-/// A block's linearized dynamics over the horizon: J_x block lower
-/// bidiagonal (∂r_k/∂x_{k+1} on the diagonal, ∂r_k/∂x_k below), J_u block
-/// diagonal.
-struct BlockDynamics {
-    nxb: usize,
-    nub: usize,
-    next: Vec<DMatrix<f64>>,
-    prev: Vec<DMatrix<f64>>,
-    input: Vec<DMatrix<f64>>,
-}
-
-impl BlockDynamics {
-    fn new(lin: &Linearization, b: usize, nxb: usize, nub: usize) -> Self {
-        let parts = lin.parts.iter().map(|interval| &interval[b]);
-        let mut map = BlockDynamics {
-            nxb,
-            nub,
-            next: Vec::new(),
-            prev: Vec::new(),
-            input: Vec::new(),
-        };
-        for part in parts {
-            map.next.push(matrix(nxb, nxb, &part.next));
-            map.prev.push(if part.prev.is_empty() {
-                DMatrix::zeros(nxb, nxb)
-            } else {
-                matrix(nxb, nxb, &part.prev)
-            });
-            map.input.push(matrix(nxb, nub, &part.input));
-        }
-        map
-    }
-
-    /// S = −J_x⁻¹ J_u and s₀ = −J_x⁻¹ r by forward substitution.
-    fn solve_states(&self, residual: &[f64]) -> Result<(DMatrix<f64>, DVector<f64>), QpError> {
-        let steps = self.next.len();
-        let (nxb, nub) = (self.nxb, self.nub);
-        let mut s = DMatrix::<f64>::zeros(steps * nxb, steps * nub);
-        let mut s0 = DVector::<f64>::zeros(steps * nxb);
-        for k in 0..steps {
-            let lu = self.next[k].clone().lu();
-            // Right-hand sides: −J_u column block k and −r_k, minus the
-            // previous step's states through ∂r_k/∂x_k.
-            let mut rhs = DMatrix::<f64>::zeros(nxb, steps * nub);
-            rhs.view_mut((0, k * nub), (nxb, nub))
-                .copy_from(&(-&self.input[k]));
-            let mut rhs0 = -DVector::from_column_slice(&residual[k * nxb..(k + 1) * nxb]);
-            if k > 0 {
-                let prev_s = s.rows((k - 1) * nxb, nxb).into_owned();
-                rhs -= &self.prev[k] * prev_s;
-                rhs0 -= &self.prev[k] * s0.rows((k - 1) * nxb, nxb);
-            }
-            let block = lu.solve(&rhs).ok_or(QpError::SingularDynamics)?;
-            let block0 = lu.solve(&rhs0).ok_or(QpError::SingularDynamics)?;
-            s.rows_mut(k * nxb, nxb).copy_from(&block);
-            s0.rows_mut(k * nxb, nxb).copy_from(&block0);
-        }
-        Ok((s, s0))
-    }
-
-    /// y with J_xᵀ y = rhs, by backward substitution; zero if singular.
-    fn adjoint(&self, rhs: &[f64]) -> Vec<f64> {
-        let steps = self.next.len();
-        let nxb = self.nxb;
-        let mut y = DVector::<f64>::zeros(steps * nxb);
-        for k in (0..steps).rev() {
-            let mut r = DVector::from_column_slice(&rhs[k * nxb..(k + 1) * nxb]);
-            if k + 1 < steps {
-                r -= self.prev[k + 1].transpose() * y.rows((k + 1) * nxb, nxb);
-            }
-            match self.next[k].transpose().lu().solve(&r) {
-                Some(v) => y.rows_mut(k * nxb, nxb).copy_from(&v),
-                None => return vec![0.0; steps * nxb],
-            }
-        }
-        y.iter().copied().collect()
-    }
+    Ok((
+        reduction.map,
+        Reduced {
+            h: reduction.h,
+            g: reduction.g,
+            h_red,
+            g_red: reduction.g_red,
+        },
+    ))
 }

@@ -1,0 +1,469 @@
+//! The interior-point method's Newton system, solved by elimination along a
+//! tree of blocks (SPEC §6.2, §6.3's "sweep"):
+//!
+//! ```text
+//! [ A    Eᵀ   ] [Δu]   [r_u]
+//! [ E   −δ_c I] [Δλ] = [r_λ]
+//! ```
+//!
+//! A is block-diagonal over the model's blocks (a network's buildings: the
+//! reduced Lagrangian Hessian plus the barrier terms), and every row of E
+//! touches one block or two blocks that are neighbours in a tree (a
+//! network's edges). Each row is assigned to its block, or for an edge row
+//! to the edge's child. Blocks are eliminated children first: node b's
+//! pivot is
+//!
+//! ```text
+//! M_b = [ A_b + Σ_children updates   E_bᵀ ]     (E_b: node b's rows on its own inputs,
+//!       [ E_b                      −δ_c I ]      F_b: the same rows on the parent's inputs)
+//! ```
+//!
+//! and it sends its parent the update −B_bᵀ M_b⁻¹ B_b, B_b = [0; F_b] (a
+//! positive semidefinite term on the parent's inputs along the edge: the
+//! child's best response). By Haynsworth's inertia additivity the inertia
+//! of the whole system is the sum of the pivots' inertias, so the system
+//! has the inertia of a convex problem (n positive, m negative eigenvalues:
+//! the Hessian positive definite on the constraints' null space) when every
+//! pivot has (n_b, m_b). A pivot's inertia is read off a congruence,
+//!
+//! ```text
+//! P M_b Pᵀ = [ A_b + ρ' E_bᵀE_b   c E_bᵀ ]     P = [I ρE_bᵀ; 0 I],  ρ' = 2ρ − ρ²δ_c,  c = 1 − ρδ_c
+//!            [ c E_b             −δ_c I ]
+//! ```
+//!
+//! which is quasi-definite when Q_b = A_b + ρ' E_bᵀE_b is positive definite:
+//! one Cholesky factorization tells, and the directions of A_b that the
+//! node's own rows constrain (a building's copies of its neighbours'
+//! quantities) need no regularization. The solve is one sweep from the
+//! leaves to the roots (right-hand sides) and one back (substitution).
+
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+
+/// A constraint row in the reduced (input) space: its coefficients on the
+/// inputs of one block, or of two blocks.
+#[derive(Debug, Clone)]
+pub(crate) struct ReducedRow {
+    /// (block, coefficients on that block's inputs).
+    pub parts: Vec<(usize, DVector<f64>)>,
+}
+
+/// Why the rows do not form a tree of blocks.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct NotATree;
+
+/// The blocks as a forest: every block's parent, an elimination order with
+/// children before parents, and the rows each node eliminates.
+#[derive(Debug, Clone)]
+pub(crate) struct BlockTree {
+    parent: Vec<Option<usize>>,
+    post_order: Vec<usize>,
+    node_rows: Vec<Vec<usize>>,
+}
+
+impl BlockTree {
+    /// The forest of `blocks` blocks joined by the two-block rows of `rows`,
+    /// rooted at the lowest block of each component.
+    pub fn new(blocks: usize, rows: &[ReducedRow]) -> Result<Self, NotATree> {
+        let mut neighbours: Vec<Vec<usize>> = vec![Vec::new(); blocks];
+        for row in rows {
+            match row.parts.as_slice() {
+                [_] => {}
+                [(a, _), (b, _)] if a != b => {
+                    if !neighbours[*a].contains(b) {
+                        neighbours[*a].push(*b);
+                        neighbours[*b].push(*a);
+                    }
+                }
+                _ => return Err(NotATree),
+            }
+        }
+        let mut parent = vec![None; blocks];
+        let mut seen = vec![false; blocks];
+        let mut pre_order = Vec::with_capacity(blocks);
+        for root in 0..blocks {
+            if seen[root] {
+                continue;
+            }
+            seen[root] = true;
+            let mut stack = vec![root];
+            while let Some(b) = stack.pop() {
+                pre_order.push(b);
+                let mut next: Vec<usize> = neighbours[b].clone();
+                next.sort_unstable();
+                for c in next.into_iter().rev() {
+                    if Some(c) == parent[b] {
+                        continue;
+                    }
+                    if seen[c] {
+                        // A second path to c: a cycle.
+                        return Err(NotATree);
+                    }
+                    seen[c] = true;
+                    parent[c] = Some(b);
+                    stack.push(c);
+                }
+            }
+        }
+        let mut node_rows = vec![Vec::new(); blocks];
+        for (r, row) in rows.iter().enumerate() {
+            let owner = match row.parts.as_slice() {
+                [(a, _)] => *a,
+                [(a, _), (b, _)] => {
+                    if parent[*b] == Some(*a) {
+                        *b
+                    } else if parent[*a] == Some(*b) {
+                        *a
+                    } else {
+                        return Err(NotATree);
+                    }
+                }
+                _ => return Err(NotATree),
+            };
+            node_rows[owner].push(r);
+        }
+        Ok(BlockTree {
+            parent,
+            post_order: pre_order.into_iter().rev().collect(),
+            node_rows,
+        })
+    }
+
+    /// Every block's parent.
+    #[cfg(test)]
+    pub fn parent(&self, b: usize) -> Option<usize> {
+        self.parent[b]
+    }
+}
+
+/// One node's factorized pivot.
+#[derive(Debug, Clone)]
+struct Node {
+    /// The node's rows on its own inputs (rows × inputs).
+    e: DMatrix<f64>,
+    /// The same rows on the parent's inputs (empty without a parent).
+    f: DMatrix<f64>,
+    rho: f64,
+    /// C = I − ρ D, diagonal.
+    c: DVector<f64>,
+    /// Cholesky of Q = A + Eᵀ (2ρ I − ρ² D) E.
+    q: Cholesky<f64, Dyn>,
+    /// Q⁻¹ Eᵀ.
+    qe: DMatrix<f64>,
+    /// Cholesky of D + C E Q⁻¹ Eᵀ C (= −S).
+    s: Cholesky<f64, Dyn>,
+    /// The columns of M_b⁻¹ on the node's rows, M_b⁻¹ [0; I]: their input
+    /// part (inputs × rows) and their multiplier part (rows × rows). With
+    /// B_b = [0; F_b], M_b⁻¹ B_b = [y_u; y_l] F_b.
+    y_u: DMatrix<f64>,
+    y_l: DMatrix<f64>,
+}
+
+/// The factorization of the whole system.
+#[derive(Debug, Clone)]
+pub(crate) struct Factor {
+    nodes: Vec<Node>,
+}
+
+/// A pivot whose Q is not positive definite: the system does not have the
+/// inertia of a convex problem (more regularization needed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct WrongInertia {
+    /// The block whose pivot failed.
+    pub block: usize,
+}
+
+/// The coefficient matrix of `rows` (indices into `all`) on block `block`'s
+/// `n` inputs.
+fn coefficients(all: &[ReducedRow], rows: &[usize], block: usize, n: usize) -> DMatrix<f64> {
+    let mut m = DMatrix::zeros(rows.len(), n);
+    for (i, &r) in rows.iter().enumerate() {
+        for (b, coef) in &all[r].parts {
+            if *b == block {
+                m.row_mut(i).copy_from(&coef.transpose());
+            }
+        }
+    }
+    m
+}
+
+/// `m` with its rows scaled by `d`.
+fn scale_rows(d: &DVector<f64>, m: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut out = m.clone();
+    for (i, v) in d.iter().enumerate() {
+        let mut row = out.row_mut(i);
+        row *= *v;
+    }
+    out
+}
+
+impl Node {
+    /// M⁻¹ [r_u; r_λ] by the congruence M⁻¹ = Pᵀ M'⁻¹ P, P = [I ρEᵀ; 0 I],
+    /// M' = [Q, Eᵀ C; C E, −D], for right-hand sides in the columns of
+    /// `r_u` and `r_l`:
+    /// w_λ = −(D + C E Q⁻¹ Eᵀ C)⁻¹ (b_λ − C E Q⁻¹ b_u), w_u = Q⁻¹ (b_u − Eᵀ C w_λ).
+    fn solve(&self, r_u: &DMatrix<f64>, r_l: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+        let pu = r_u + self.e.transpose() * r_l * self.rho;
+        let qb = self.q.solve(&pu);
+        let wl = -self.s.solve(&(r_l - scale_rows(&self.c, &(&self.e * &qb))));
+        let wu = qb - &self.qe * scale_rows(&self.c, &wl);
+        let vl = &self.e * &wu * self.rho + wl;
+        (wu, vl)
+    }
+}
+
+/// A vector as a one-column matrix.
+fn column(v: &DVector<f64>) -> DMatrix<f64> {
+    DMatrix::from_column_slice(v.len(), 1, v.as_slice())
+}
+
+/// Factorizes the system for the blocks' A (each square, over the block's
+/// inputs; consumed: the children's updates are added in place), the rows
+/// and every row's regularization δ_r > 0 (the diagonal D of the rows'
+/// block: a small number for a hard constraint, 1/μ for ALADIN's slack).
+pub(crate) fn factor(
+    tree: &BlockTree,
+    mut a: Vec<DMatrix<f64>>,
+    rows: &[ReducedRow],
+    delta: &[f64],
+) -> Result<Factor, WrongInertia> {
+    let blocks = a.len();
+    let mut nodes: Vec<Option<Node>> = vec![None; blocks];
+    for &b in &tree.post_order {
+        let n = a[b].nrows();
+        let own = &tree.node_rows[b];
+        let e = coefficients(rows, own, b, n);
+        let f = match tree.parent[b] {
+            Some(p) => coefficients(rows, own, p, a[p].nrows()),
+            None => DMatrix::zeros(own.len(), 0),
+        };
+        let d = DVector::from_iterator(own.len(), own.iter().map(|&r| delta[r]));
+        let d_max = d.iter().fold(1e-300f64, |m, v| m.max(*v));
+        let scale = (0..n).map(|i| a[b][(i, i)].abs()).fold(1.0, f64::max);
+        let e_norm = e.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+        let ete = e.transpose() * &e;
+        // ρ of the order that makes Eᵀ(2ρ − ρ²D)E weigh like the pivot, and
+        // ρ D ≪ 1 (C positive).
+        let rho_cap = 0.25 / d_max;
+        let mut rho = (scale / (e_norm * e_norm)).min(rho_cap);
+        let mut q_factor = None;
+        for _ in 0..4 {
+            let edt = scale_rows(&d.map(|v| rho * rho * v), &e);
+            let q = &a[b] + &ete * (2.0 * rho) - e.transpose() * edt;
+            if let Some(chol) = q.cholesky() {
+                q_factor = Some(chol);
+                break;
+            }
+            if rho >= rho_cap {
+                break;
+            }
+            rho = (rho * 100.0).min(rho_cap);
+        }
+        let q = q_factor.ok_or(WrongInertia { block: b })?;
+        let c = d.map(|v| 1.0 - rho * v);
+        let m = e.nrows();
+        let qe = q.solve(&e.transpose());
+        let eqe = &e * &qe;
+        let mut minus_s = scale_rows(&c, &scale_rows(&c, &eqe).transpose());
+        for i in 0..m {
+            minus_s[(i, i)] += d[i];
+        }
+        let s = minus_s.cholesky().ok_or(WrongInertia { block: b })?;
+        // M⁻¹ [0; I]: w_λ = −(−S)⁻¹ (I − ρ C E Q⁻¹Eᵀ), w_u = Q⁻¹Eᵀ (ρ I − C w_λ),
+        // v_λ = ρ E w_u + w_λ.
+        let w_l = -s.solve(&(DMatrix::identity(m, m) - scale_rows(&c, &eqe) * rho));
+        let y_u = &qe * (DMatrix::identity(m, m) * rho - scale_rows(&c, &w_l));
+        let y_l = &e * &y_u * rho + w_l;
+        if let Some(p) = tree.parent[b] {
+            // Parent update −Bᵀ M⁻¹ B = −Fᵀ y_λ F.
+            let update = f.transpose() * (&y_l * &f);
+            a[p] -= (&update + update.transpose()) * 0.5;
+        }
+        nodes[b] = Some(Node {
+            e,
+            f,
+            rho,
+            c,
+            q,
+            qe,
+            s,
+            y_u,
+            y_l,
+        });
+    }
+    Ok(Factor {
+        nodes: nodes
+            .into_iter()
+            .map(|n| n.expect("every block is a node"))
+            .collect(),
+    })
+}
+
+impl Factor {
+    /// Solves the system for right-hand sides per block (inputs) and per row.
+    pub fn solve(
+        &self,
+        tree: &BlockTree,
+        r_u: &[DVector<f64>],
+        r_l: &[f64],
+    ) -> (Vec<DVector<f64>>, Vec<f64>) {
+        let mut r_u: Vec<DVector<f64>> = r_u.to_vec();
+        let blocks = self.nodes.len();
+        // Leaves to roots: y_b = M_b⁻¹ r_b, parent's right-hand side −= Bᵀ y_b.
+        let mut y: Vec<(DVector<f64>, DVector<f64>)> =
+            vec![(DVector::zeros(0), DVector::zeros(0)); blocks];
+        for &b in &tree.post_order {
+            let node = &self.nodes[b];
+            let rl = DVector::from_iterator(
+                tree.node_rows[b].len(),
+                tree.node_rows[b].iter().map(|&r| r_l[r]),
+            );
+            let (yu, yl) = node.solve(&column(&r_u[b]), &column(&rl));
+            let (yu, yl) = (yu.column(0).into_owned(), yl.column(0).into_owned());
+            if let Some(p) = tree.parent[b] {
+                r_u[p] -= node.f.tr_mul(&yl);
+            }
+            y[b] = (yu, yl);
+        }
+        // Roots to leaves: v_b = y_b − X_b Δu_parent.
+        let mut du: Vec<DVector<f64>> = vec![DVector::zeros(0); blocks];
+        let mut dl = vec![0.0; r_l.len()];
+        for &b in tree.post_order.iter().rev() {
+            let node = &self.nodes[b];
+            let (mut u, mut l) = y[b].clone();
+            if let Some(p) = tree.parent[b] {
+                let fd = &node.f * &du[p];
+                u -= &node.y_u * &fd;
+                l -= &node.y_l * &fd;
+            }
+            for (i, &r) in tree.node_rows[b].iter().enumerate() {
+                dl[r] = l[i];
+            }
+            du[b] = u;
+        }
+        (du, dl)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// Symmetric blocks shifted by −σ I and rows on a line of three blocks:
+    /// the sweep's inertia test agrees with the dense system's inertia, and
+    /// when it accepts, its solution is the dense solve's.
+    /// Returns (accepted, some block indefinite on its own).
+    fn sweep_against_dense(sigma: f64) -> (bool, bool) {
+        let sizes = [3usize, 4, 2];
+        let value = |i: usize, j: usize, s: f64| ((i * 7 + j * 13) as f64 * s).sin();
+        let a: Vec<DMatrix<f64>> = sizes
+            .iter()
+            .enumerate()
+            .map(|(b, &n)| {
+                let m = DMatrix::from_fn(n, n, |i, j| value(i + b, j, 0.7));
+                &m * m.transpose() - DMatrix::identity(n, n) * sigma
+            })
+            .collect();
+        let row = |parts: Vec<(usize, Vec<f64>)>| ReducedRow {
+            parts: parts
+                .into_iter()
+                .map(|(b, v)| (b, DVector::from_vec(v)))
+                .collect(),
+        };
+        let rows = vec![
+            row(vec![
+                (0, vec![1.0, 0.0, 0.5]),
+                (1, vec![-1.0, 0.0, 0.0, 0.3]),
+            ]),
+            row(vec![(1, vec![0.0, 1.0, 0.0, 0.0]), (2, vec![-1.0, 0.2])]),
+            row(vec![(1, vec![0.0, 0.0, 1.0, -1.0])]),
+            row(vec![(0, vec![0.0, 1.0, 0.0])]),
+            row(vec![(2, vec![0.3, 1.0])]),
+        ];
+        let indefinite = a
+            .iter()
+            .any(|ab| nalgebra::SymmetricEigen::new(ab.clone()).eigenvalues.min() < -1e-9);
+        let tree = BlockTree::new(3, &rows).expect("a line");
+        assert_eq!(tree.parent(1), Some(0));
+        assert_eq!(tree.parent(2), Some(1));
+        let delta = 1e-9;
+        let offsets = [0usize, 3, 7];
+        let n: usize = sizes.iter().sum();
+        let m = rows.len();
+        let mut k = DMatrix::zeros(n + m, n + m);
+        for (b, ab) in a.iter().enumerate() {
+            k.view_mut((offsets[b], offsets[b]), (sizes[b], sizes[b]))
+                .copy_from(ab);
+        }
+        for (r, row) in rows.iter().enumerate() {
+            for (b, coef) in &row.parts {
+                for (j, v) in coef.iter().enumerate() {
+                    k[(n + r, offsets[*b] + j)] = *v;
+                    k[(offsets[*b] + j, n + r)] = *v;
+                }
+            }
+            k[(n + r, n + r)] = -delta;
+        }
+        let eigen = nalgebra::SymmetricEigen::new(k.clone());
+        let negative = eigen.eigenvalues.iter().filter(|l| **l < 0.0).count();
+        let Ok(factor) = factor(&tree, a.clone(), &rows, &vec![delta; m]) else {
+            assert_ne!(negative, m, "σ = {sigma}: rejected a convex system");
+            return (false, indefinite);
+        };
+        assert_eq!(negative, m, "σ = {sigma}: accepted a nonconvex system");
+        let rhs = DVector::from_fn(n + m, |i, _| (i as f64 * 0.37).cos());
+        let dense = k.lu().solve(&rhs).expect("nonsingular");
+        let r_u: Vec<DVector<f64>> = (0..3)
+            .map(|b| rhs.rows(offsets[b], sizes[b]).into_owned())
+            .collect();
+        let r_l: Vec<f64> = rhs.rows(n, m).iter().copied().collect();
+        let (du, dl) = factor.solve(&tree, &r_u, &r_l);
+        for b in 0..3 {
+            for j in 0..sizes[b] {
+                let want = dense[offsets[b] + j];
+                assert!(
+                    (du[b][j] - want).abs() < 1e-7 * (1.0 + want.abs()),
+                    "{b} {j}"
+                );
+            }
+        }
+        for r in 0..m {
+            let want = dense[n + r];
+            assert!((dl[r] - want).abs() < 1e-6 * (1.0 + want.abs()), "row {r}");
+        }
+        (true, indefinite)
+    }
+
+    #[test]
+    fn the_sweep_solves_what_a_dense_solve_solves_and_knows_its_inertia() {
+        assert_eq!(
+            sweep_against_dense(0.0),
+            (true, false),
+            "positive definite blocks"
+        );
+        // Blocks indefinite on their own, made convex by the rows.
+        let carried = [1e-4, 1e-3, 1e-2, 0.02, 0.05]
+            .iter()
+            .filter(|s| sweep_against_dense(**s) == (true, true))
+            .count();
+        assert!(carried > 0, "no indefinite block was carried by its rows");
+        // Too indefinite for any row to help.
+        assert!(!sweep_against_dense(50.0).0);
+    }
+
+    #[test]
+    fn a_cycle_of_rows_is_not_a_tree() {
+        let v = |x: f64| DVector::from_vec(vec![x]);
+        let rows = vec![
+            ReducedRow {
+                parts: vec![(0, v(1.0)), (1, v(1.0))],
+            },
+            ReducedRow {
+                parts: vec![(1, v(1.0)), (2, v(1.0))],
+            },
+            ReducedRow {
+                parts: vec![(2, v(1.0)), (0, v(1.0))],
+            },
+        ];
+        assert_eq!(BlockTree::new(3, &rows).map(|_| ()), Err(NotATree));
+    }
+}
