@@ -24,7 +24,7 @@ use crate::dmpc::{
     check_network_controller, cold_starts, first_moves, local_data, BuildingProblem, DmpcTuning,
     LocalData, LocalModel, Side, Snapshot, M_U,
 };
-use crate::error::positive;
+use crate::error::{check_problem_memory, positive};
 use crate::nmpc::{Block, Dynamics, Horizon, LinearRow, Sqp, SqpResult, SqpSettings, Termination};
 use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
@@ -134,6 +134,11 @@ impl CentralizedProblem {
         let problems: Vec<BuildingProblem> = (0..network.building_count())
             .map(|i| BuildingProblem::new(network, i, sample_time_s, tuning))
             .collect();
+        let blocks: Vec<(usize, usize)> = problems
+            .iter()
+            .map(|p| (p.role.state_count(), p.role.input_count()))
+            .collect();
+        check_problem_memory(&blocks, tuning.horizon_steps, 1)?;
         let offsets = |f: fn(&BuildingProblem) -> usize| {
             let mut acc = 0;
             problems

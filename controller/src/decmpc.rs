@@ -40,6 +40,11 @@ impl DecMpc {
     ) -> Result<Self, ControllerError> {
         tuning.validate()?;
         check_controller_inputs(&network, sample_time_s, &setpoints_k)?;
+        crate::error::check_problem_memory(
+            &[(4, 1)],
+            tuning.horizon_steps,
+            network.building_count(),
+        )?;
         let n = network.building_count();
         Ok(DecMpc {
             layout: StateLayout::new(n),

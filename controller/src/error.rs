@@ -97,6 +97,61 @@ impl ControllerError {
     }
 }
 
+/// The most memory a controller's problem may need [bytes]: a horizon or a
+/// network beyond it is refused when the controller is built, before
+/// anything is allocated.
+pub const MAX_PROBLEM_BYTES: f64 = 2.0 * 1024.0 * 1024.0 * 1024.0;
+
+/// The estimated peak memory [bytes] of solving one horizon NLP of `steps`
+/// steps whose model has `blocks` blocks of (states, inputs): the condensed
+/// SQP's dense matrices for one block (H, T, H T over K (n_x + n_u)
+/// variables, the reduced matrices over K n_u inputs), the interior-point
+/// method's per-block matrices for several (S, W, the pivots).
+pub fn problem_bytes(blocks: &[(usize, usize)], steps: usize) -> f64 {
+    let k = steps as f64;
+    let words = match blocks {
+        [(nx, nu)] => {
+            let (nx, nu) = (*nx as f64, *nu as f64);
+            let n = k * (nx + nu);
+            let nus = k * nu;
+            n * n + 3.0 * n * nus + 3.0 * nus * nus + (k * nx) * (k * nx)
+        }
+        _ => blocks
+            .iter()
+            .map(|(nx, nu)| {
+                let (nx, nu) = (*nx as f64, *nu as f64);
+                k * k * (3.0 * nx * nu + 6.0 * nu * nu)
+            })
+            .sum(),
+    };
+    8.0 * words
+}
+
+/// Refuses `copies` problems (one per agent, or one) whose [`problem_bytes`]
+/// exceed [`MAX_PROBLEM_BYTES`] together, naming `horizon_steps`.
+pub(crate) fn check_problem_memory(
+    blocks: &[(usize, usize)],
+    steps: usize,
+    copies: usize,
+) -> Result<(), ControllerError> {
+    let bytes = problem_bytes(blocks, steps) * copies as f64;
+    if bytes <= MAX_PROBLEM_BYTES {
+        return Ok(());
+    }
+    let gb = |b: f64| models::Num((b / 1e7).round() / 100.0);
+    Err(ControllerError::invalid(
+        "horizon_steps",
+        steps,
+        format!(
+            "a horizon whose problem fits in memory: {} problem(s) of {} block(s) over {steps} steps need about {} GB, more than the {} GB allowed",
+            copies,
+            blocks.len(),
+            gb(bytes),
+            gb(MAX_PROBLEM_BYTES)
+        ),
+    ))
+}
+
 /// Checks that `value` is finite and at least `min` (inclusive).
 pub(crate) fn at_least(field: &str, value: f64, min: f64) -> Result<(), ControllerError> {
     if value.is_finite() && value >= min {
@@ -139,6 +194,21 @@ pub(crate) fn all_finite(field: &str, values: &[f64]) -> Result<(), ControllerEr
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_problem_too_big_for_memory_is_refused_before_it_is_built() {
+        // The paper's building problems and a day-long horizon fit.
+        assert!(check_problem_memory(&[(7, 7)], 96, 3).is_ok());
+        assert!(check_problem_memory(&vec![(6, 7); 100], 4, 1).is_ok());
+        // A network of 100 buildings over 200 steps does not.
+        let err = check_problem_memory(&vec![(6, 7); 100], 200, 1).expect_err("too big");
+        let text = err.to_string();
+        assert!(text.contains("`horizon_steps` = 200"), "{text}");
+        assert!(
+            text.contains("1 problem(s) of 100 block(s) over 200 steps need about"),
+            "{text}"
+        );
+    }
 
     #[test]
     fn a_nested_field_is_named_by_its_path() {

@@ -28,7 +28,7 @@ pub use building::{
 pub use cmpc::{CentralizedProblem, Cmpc, CmpcInstance, CmpcSolution, OracleGap};
 pub use decmpc::DecMpc;
 pub use dmpc::{AdmmSettings, Dmpc, DmpcTuning};
-pub use error::ControllerError;
+pub use error::{problem_bytes, ControllerError, MAX_PROBLEM_BYTES};
 pub use open_loop::OpenLoop;
 pub use profile::{Profile, ProfileError};
 

@@ -414,3 +414,70 @@ fn implausible_start_values_are_fmu_errors_with_a_log_line_not_a_run() {
         assert!(stderr.contains(logged), "{logged:?} not in {stderr}");
     }
 }
+
+// Item 1: a horizon that would allocate more than the machine has.
+
+#[test]
+fn an_absurd_horizon_is_refused_before_anything_is_allocated() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    for (relative, kind, expected) in [
+        (
+            "scenarios/paper/dmpc-10h.json",
+            "dmpc",
+            "an integer from 1 to 200",
+        ),
+        (
+            "scenarios/paper/decmpc-10h.json",
+            "decmpc",
+            "an integer from 1 to 200",
+        ),
+        (
+            "scenarios/paper/cmpc-24h.json",
+            "cmpc",
+            "an integer from 1 to 200",
+        ),
+    ] {
+        let dir = tmp.path().join(kind);
+        fs::create_dir_all(&dir).expect("dir");
+        let scenario = scenario_copy(&dir, relative, |s| {
+            s["controller"]["tuning"]["horizon_steps"] = serde_json::json!(10000);
+        });
+        refused(
+            &scenario,
+            &[],
+            &["controller.tuning.horizon_steps", "10000", expected],
+        );
+    }
+    // Within the step cap, a network problem too big for memory.
+    let dir = tmp.path().join("cmpc-100");
+    fs::create_dir_all(&dir).expect("dir");
+    let scenario = scenario_copy(&dir, "scenarios/scale/cmpc-line-100.json", |s| {
+        s["controller"]["tuning"]["horizon_steps"] = serde_json::json!(200);
+    });
+    refused(
+        &scenario,
+        &[],
+        &["horizon_steps", "200", "GB, more than the"],
+    );
+}
+
+#[test]
+fn dhn_solve_refuses_an_absurd_horizon() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let source = repo().join("controller/tests/data/cmpc/cmpc-10h-step-00000.json");
+    let mut instance: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(source).expect("fixture")).expect("JSON");
+    instance["tuning"]["horizon_steps"] = serde_json::json!(10000);
+    let path = tmp.path().join("instance.json");
+    fs::write(&path, instance.to_string()).expect("write");
+    let output = run_limited(
+        &["solve", path.to_str().expect("UTF-8")],
+        &Limits::default(),
+    );
+    let stderr = text(&output.stderr);
+    assert!(!output.status.success(), "accepted: {stderr}");
+    assert!(
+        stderr.contains("horizon_steps") && stderr.contains("10000"),
+        "{stderr}"
+    );
+}

@@ -28,7 +28,7 @@ use models::{Network, Segment, StateLayout};
 
 use crate::building::termination_code;
 use crate::check_measurement;
-use crate::error::all_finite;
+use crate::error::{all_finite, check_problem_memory};
 use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
 /// What the buildings knew and planned at one decision: enough to rebuild
@@ -91,6 +91,9 @@ pub(crate) fn check_network_controller(
 ) -> Result<(), ControllerError> {
     tuning.validate()?;
     crate::check_controller_inputs(network, sample_time_s, setpoints_k)?;
+    // Every agent keeps its own condensed problem (7 states and inputs at
+    // most).
+    check_problem_memory(&[(7, 7)], tuning.horizon_steps, network.building_count())?;
     all_finite(
         "initial_producer",
         &[initial_producer.0, initial_producer.1],
