@@ -25,8 +25,8 @@ pub(crate) const T_IN: usize = 1;
 pub(crate) const M_F: usize = 2;
 pub(crate) const M_O: usize = 3;
 pub(crate) const M_R: usize = 4;
-const M_NEXT: usize = 5;
-const T_NEXT: usize = 6;
+pub(crate) const M_NEXT: usize = 5;
+pub(crate) const T_NEXT: usize = 6;
 
 /// A building's place in the line, derived from its position.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]

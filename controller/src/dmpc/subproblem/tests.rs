@@ -1,5 +1,9 @@
 //! Tests of the DMPC subproblem.
+use super::problem::{F, M_NEXT, M_O, M_R, R, T_NEXT};
 use super::*;
+use crate::dmpc::DmpcTuning;
+use crate::nmpc::SqpSettings;
+use models::Network;
 
 fn network() -> Network {
     let path = concat!(
