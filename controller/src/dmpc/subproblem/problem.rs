@@ -214,7 +214,7 @@ impl BuildingProblem {
         self.producer_max_flow_kg_s
     }
 
-    fn steps(&self) -> usize {
+    pub(crate) fn steps(&self) -> usize {
         self.tuning.horizon_steps
     }
 
