@@ -41,39 +41,30 @@ impl Element {
 /// element. Errors are messages with the line.
 pub(crate) fn parse(text: &str) -> Result<Element, String> {
     let text = text.strip_prefix('\u{feff}').unwrap_or(text);
-    let line_of = |offset: u64| -> usize {
-        let end = usize::try_from(offset)
-            .unwrap_or(usize::MAX)
-            .min(text.len());
-        text.as_bytes()[..end]
-            .iter()
-            .filter(|&&b| b == b'\n')
-            .count()
-            + 1
-    };
+    let mut lines = Lines::new(text);
     let mut reader = Reader::from_str(text);
     let mut stack: Vec<Element> = Vec::new();
     let mut root: Option<Element> = None;
     loop {
-        let before = reader.buffer_position();
+        let before = lines.at(reader.buffer_position());
         let event = reader.read_event().map_err(|e| {
             format!(
                 "line {}: malformed XML: {e}",
-                line_of(reader.error_position())
+                lines.at(reader.error_position())
             )
         })?;
         match event {
-            Event::Start(start) => stack.push(element(&start, line_of(before))?),
+            Event::Start(start) => stack.push(element(&start, before)?),
             Event::Empty(start) => {
-                let element = element(&start, line_of(before))?;
-                attach(&mut stack, &mut root, element, line_of(before))?;
+                let element = element(&start, before)?;
+                attach(&mut stack, &mut root, element, before)?;
             }
             Event::End(_) => {
                 // quick-xml checks that end tags match their start tags.
                 let element = stack
                     .pop()
-                    .ok_or_else(|| format!("line {}: unexpected end tag", line_of(before)))?;
-                attach(&mut stack, &mut root, element, line_of(before))?;
+                    .ok_or_else(|| format!("line {before}: unexpected end tag"))?;
+                attach(&mut stack, &mut root, element, before)?;
             }
             Event::Eof => break,
             Event::Text(_)
@@ -92,6 +83,45 @@ pub(crate) fn parse(text: &str) -> Result<Element, String> {
         ));
     }
     root.ok_or_else(|| "no root element".to_owned())
+}
+
+/// The line (1-based) of byte offsets into a text, counted as the reader
+/// moves on: each call counts the newlines since the previous call's
+/// offset, so reading a whole document costs one pass over it (counting
+/// from the start for every element made loading quadratic in the file's
+/// size). An offset before the previous one (an error's position) is
+/// counted from the start.
+#[derive(Debug)]
+struct Lines<'a> {
+    text: &'a [u8],
+    offset: usize,
+    line: usize,
+}
+
+impl<'a> Lines<'a> {
+    fn new(text: &'a str) -> Self {
+        Self {
+            text: text.as_bytes(),
+            offset: 0,
+            line: 1,
+        }
+    }
+
+    fn at(&mut self, offset: u64) -> usize {
+        let end = usize::try_from(offset)
+            .unwrap_or(usize::MAX)
+            .min(self.text.len());
+        if end < self.offset {
+            return newlines(&self.text[..end]) + 1;
+        }
+        self.line += newlines(&self.text[self.offset..end]);
+        self.offset = end;
+        self.line
+    }
+}
+
+fn newlines(bytes: &[u8]) -> usize {
+    bytes.iter().filter(|&&b| b == b'\n').count()
 }
 
 fn attach(
@@ -158,5 +188,17 @@ mod tests {
         assert!(e.starts_with("line 2"), "{e}");
         let e = parse("<a>\n<b>").expect_err("unclosed");
         assert!(e.contains("not closed"), "{e}");
+    }
+
+    #[test]
+    fn lines_are_counted_forwards_and_back() {
+        let text = "a\nb\n\nc";
+        let mut lines = Lines::new(text);
+        assert_eq!(lines.at(0), 1);
+        assert_eq!(lines.at(2), 2);
+        assert_eq!(lines.at(2), 2);
+        assert_eq!(lines.at(7), 4);
+        assert_eq!(lines.at(3), 2, "an earlier offset, from the start");
+        assert_eq!(lines.at(99), 4, "clamped to the end");
     }
 }

@@ -10,6 +10,7 @@
 //! ModelStructure index out of range. Every error names the line, the
 //! element, the attribute and the value.
 
+use std::collections::HashMap;
 use std::path::Path;
 
 use super::xml;
@@ -55,6 +56,9 @@ pub struct ModelDescription {
     pub variables: Vec<ScalarVariable>,
     /// `<ModelStructure>`.
     pub model_structure: ModelStructure,
+    /// Position in `variables` by name, for [`ModelDescription::variable`]
+    /// (a scan per lookup made wiring a large plant quadratic).
+    by_name: HashMap<String, usize>,
 }
 
 /// The `<CoSimulation>` element.
@@ -401,9 +405,24 @@ impl ModelDescription {
         Self::parse(&text, path)
     }
 
-    /// The variable called `name`.
+    /// The variable called `name`. Looked up in the index of names made
+    /// when parsing; should `variables` have been changed since, by a scan.
     pub fn variable(&self, name: &str) -> Option<&ScalarVariable> {
-        self.variables.iter().find(|v| v.name == name)
+        let indexed = self
+            .by_name
+            .get(name)
+            .and_then(|&i| self.variables.get(i))
+            .filter(|v| v.name == name);
+        indexed.or_else(|| self.variables.iter().find(|v| v.name == name))
+    }
+
+    /// The index of variable names (their positions in `variables`).
+    fn index_names(variables: &[ScalarVariable]) -> HashMap<String, usize> {
+        variables
+            .iter()
+            .enumerate()
+            .map(|(i, v)| (v.name.clone(), i))
+            .collect()
     }
 
     /// The variables of causality `output`, in ModelVariables order.

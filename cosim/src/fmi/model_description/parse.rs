@@ -80,6 +80,7 @@ pub(super) fn from_root(root: &Element) -> Parsed<ModelDescription> {
             .child("DefaultExperiment")
             .map(default_experiment)
             .transpose()?,
+        by_name: ModelDescription::index_names(&variables),
         variables,
         model_structure,
     })
