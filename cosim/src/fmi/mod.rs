@@ -2,10 +2,11 @@
 //! the plant this project builds.
 //!
 //! [`Fmu::open`] unpacks the archive into a temporary directory (removed
-//! when the last [`Fmu`] or [`Instance`] using it is dropped), parses
-//! `modelDescription.xml` ([`ModelDescription`]), loads
-//! `binaries/<platform>/<modelIdentifier>.so` and resolves every function
-//! of the Co-Simulation interface. [`Fmu::instantiate`] creates an
+//! when the last [`Fmu`] or [`Instance`] using it is dropped; at most
+//! [`MAX_ENTRIES`] entries and [`MAX_UNPACKED_BYTES`], no entry outside the
+//! directory), parses `modelDescription.xml` ([`ModelDescription`]),
+//! loads `binaries/<platform>/<modelIdentifier>.so` and resolves every
+//! function of the Co-Simulation interface. [`Fmu::instantiate`] creates an
 //! [`Instance`] whose methods map the FMI statuses to `Result`: `fmi2OK`
 //! and `fmi2Warning` succeed (messages logged by the FMU are kept for
 //! [`Instance::take_warnings`]), `fmi2Discard`, `fmi2Error` and `fmi2Fatal`
@@ -26,6 +27,7 @@ use tempfile::TempDir;
 mod ffi;
 mod instance;
 mod model_description;
+mod unpack;
 mod xml;
 
 pub use instance::Instance;
@@ -34,6 +36,7 @@ pub use model_description::{
     ModelDescription, ModelExchange, ModelStructure, ScalarVariable, SimpleType, SimpleTypeKind,
     Unit, Unknown, Variability, VariableType,
 };
+pub use unpack::{MAX_ENTRIES, MAX_UNPACKED_BYTES};
 
 /// The folder of this platform's binaries inside an FMU.
 pub const PLATFORM: &str = if cfg!(all(target_os = "linux", target_pointer_width = "64")) {
@@ -128,6 +131,17 @@ pub enum FmiError {
         /// The zip error.
         #[source]
         source: zip::result::ZipError,
+    },
+    /// The FMU's archive is refused: too many entries, too large unpacked,
+    /// or an entry that would land outside its folder.
+    #[error("cannot unpack the FMU {}: {}{message}", path.display(), entry_prefix(entry.as_deref()))]
+    Unpack {
+        /// The FMU.
+        path: PathBuf,
+        /// The entry, if one is at fault.
+        entry: Option<String>,
+        /// What is wrong.
+        message: String,
     },
     /// `modelDescription.xml` is malformed or not FMI 2.0.
     #[error("{}: {message}", path.display())]
@@ -247,6 +261,11 @@ fn item_list(items: &[(String, i32)]) -> String {
         .join(", ")
 }
 
+/// `entry "name": `, or nothing.
+fn entry_prefix(entry: Option<&str>) -> String {
+    entry.map_or_else(String::new, |e| format!("entry {e:?}: "))
+}
+
 fn log_lines(log: &[String]) -> String {
     if log.is_empty() {
         "; the FMU logged nothing".to_owned()
@@ -272,7 +291,9 @@ pub struct Fmu {
 }
 
 impl Fmu {
-    /// Unpacks the FMU at `path`, reads its model description and, if it
+    /// Unpacks the FMU at `path` (within the limits of [`MAX_ENTRIES`] and
+    /// [`MAX_UNPACKED_BYTES`]; an entry that would land outside the
+    /// unpacked folder is refused), reads its model description and, if it
     /// has a `<CoSimulation>` element, loads its library and resolves the
     /// Co-Simulation functions (a missing one is an error naming it).
     pub fn open(path: &Path) -> Result<Self, FmiError> {
@@ -290,7 +311,7 @@ impl Fmu {
             .prefix("dhn-fmu-")
             .tempdir()
             .map_err(io_error(&std::env::temp_dir()))?;
-        archive.extract(dir.path()).map_err(zip_error)?;
+        unpack::unpack(path, &mut archive, dir.path())?;
 
         let xml_path = dir.path().join(MODEL_DESCRIPTION);
         if !xml_path.is_file() {
