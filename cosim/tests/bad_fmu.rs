@@ -1,15 +1,16 @@
-//! Issue 8, item 4 (the archive): FMUs that were unpacked without bounds
-//! are refused with a message naming the FMU, the entry and what is
-//! wrong.
+//! Issue 8, items 4 (the archive), 11 and 12: FMUs and plant libraries
+//! that were unpacked without bounds, packed though nothing could load
+//! them, or crashed the loader are refused with a message naming the FMU
+//! and the entry (or the library) and what is wrong.
 //!
 //! Every case runs the real `dhn` under memory, file-size and time limits
-//! ([`common::limited`]): a regression (a bomb unpacked in full) fails
-//! the test instead of filling the disk.
+//! ([`common::limited`]): a regression (a bomb unpacked in full, a SIGBUS)
+//! fails the test instead of filling the disk or passing unseen.
 
 use std::fs;
 use std::io::Write as _;
 use std::os::unix::process::ExitStatusExt as _;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Output;
 use std::time::Duration;
 
@@ -18,7 +19,7 @@ use zip::CompressionMethod;
 
 mod common;
 use common::limited::{run_limited, Limits};
-use common::text;
+use common::{plant_library, repo, text};
 
 /// Tight limits: 64 MiB per file written, a minute of wall-clock time.
 fn tight() -> Limits {
@@ -227,4 +228,99 @@ fn entries_that_would_land_outside_the_fmu_or_are_links_are_refused() {
         &simulate(&fmu),
         &["entry \"resources/passwd\": a symbolic link: an FMU holds files and folders only"],
     );
+}
+
+/// The plant FMU of the paper network with `library` (bytes) as its
+/// binary, written to `path` without the packer's checks.
+fn plant_fmu_with_library(path: &Path, library: &[u8]) {
+    let network = models::Network::from_file(&repo().join("scenarios/networks/paper-3.json"))
+        .expect("the paper network");
+    let bytes = fmu_pack::fmu_bytes(&network, library).expect("assembles");
+    fs::write(path, bytes).expect("write the FMU");
+}
+
+#[test]
+fn a_truncated_library_is_refused_before_it_is_loaded() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let library = fs::read(plant_library()).expect("the plant library");
+    let fmu = dir.path().join("truncated.fmu");
+    // The ELF and program headers whole, the first segment cut off.
+    plant_fmu_with_library(&fmu, &library[..64 << 10]);
+    refused(
+        &simulate(&fmu),
+        &[
+            &format!(
+                "the FMU {} has a library binaries/linux64/dhn_plant.so that cannot be loaded",
+                fmu.display()
+            ),
+            "past the end of the file at 65536 bytes: the file is truncated",
+        ],
+    );
+
+    let fmu = dir.path().join("text.fmu");
+    plant_fmu_with_library(&fmu, b"#!/bin/sh\necho not a library\n");
+    refused(
+        &simulate(&fmu),
+        &["it is not a shared library: it starts with 23 21 2f 62 (\"#!/b\")"],
+    );
+}
+
+/// `dhn fmu --out OUT --library LIBRARY` under `limits`.
+fn dhn_fmu(out: &Path, library: &Path, limits: &Limits) -> Output {
+    run_limited(
+        &[
+            "fmu",
+            "--network",
+            repo()
+                .join("scenarios/networks/paper-3.json")
+                .to_str()
+                .expect("UTF-8"),
+            "--out",
+            out.to_str().expect("UTF-8"),
+            "--library",
+            library.to_str().expect("UTF-8"),
+        ],
+        limits,
+    )
+}
+
+#[test]
+fn dhn_fmu_refuses_a_library_that_nothing_could_load() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let out = dir.path().join("plant.fmu");
+    let notes = dir.path().join("notes.txt");
+    fs::write(&notes, "not a library\n").expect("write");
+    refused(
+        &dhn_fmu(&out, &notes, &tight()),
+        &[&format!(
+            "cannot pack the FMU {}: the plant library {} cannot be packed: it is not a shared library",
+            out.display(),
+            notes.display()
+        )],
+    );
+    assert!(!out.exists(), "no FMU was written");
+}
+
+#[test]
+fn a_failed_write_leaves_the_existing_fmu_whole() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let out = dir.path().join("plant.fmu");
+    let library: PathBuf = plant_library();
+    let packed = dhn_fmu(&out, &library, &tight());
+    assert!(packed.status.success(), "{}", text(&packed.stderr));
+    let before = fs::read(&out).expect("the FMU");
+    // Packing again with a file-size limit below the FMU's size: the write
+    // fails midway (SIGXFSZ), as on a full disk.
+    let limits = Limits {
+        file_bytes: before.len() as u64 / 2,
+        ..tight()
+    };
+    let failed = dhn_fmu(&out, &library, &limits);
+    assert!(!failed.status.success(), "the write must fail");
+    assert_eq!(
+        fs::read(&out).expect("the FMU is still there"),
+        before,
+        "the existing FMU is untouched"
+    );
+    assert!(cosim::fmi::Fmu::open(&out).is_ok(), "and it still loads");
 }

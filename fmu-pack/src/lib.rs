@@ -7,6 +7,12 @@
 //! (1980-01-01, the zip epoch), permissions and compression, so the same
 //! network and library always give the same bytes.
 //!
+//! The plant library is checked before it is packed ([`check_library`]):
+//! an ELF shared object of this platform, whole, that exports every FMI
+//! 2.0 function. The FMU is written to a temporary file next to `out` and
+//! renamed over it, so a failed write never leaves a truncated FMU (an
+//! existing one stays as it was).
+//!
 //! This is the one crate that links `plant-fmu` as a library (for the
 //! modelDescription and the GUID it writes): the co-simulation master in
 //! `cosim` packs through it and otherwise reaches the plant only through
@@ -63,6 +69,30 @@ pub enum PackageError {
     LibraryNotFound {
         /// The paths tried, in order.
         searched: Vec<PathBuf>,
+    },
+    /// The plant library is not a shared object of this platform.
+    #[error("the plant library {} cannot be packed", path.display())]
+    Library {
+        /// The library.
+        path: PathBuf,
+        /// What is wrong with it.
+        #[source]
+        source: fmu_binary::BinaryError,
+    },
+    /// The plant library lacks FMI 2.0 functions.
+    #[error(
+        "the plant library {} does not export {} of the {} FMI 2.0 functions: {}; \
+         an FMU's library must export them all (is it the plant's {PLANT_LIBRARY_FILE}?)",
+        path.display(),
+        missing.len(),
+        fmu_binary::FMI2_FUNCTIONS.len(),
+        missing.join(", ")
+    )]
+    LibraryFunctions {
+        /// The library.
+        path: PathBuf,
+        /// The functions it lacks.
+        missing: Vec<&'static str>,
     },
     /// A file could not be read.
     #[error("cannot read {}", path.display())]
@@ -131,6 +161,7 @@ pub fn write_fmu(
         }
         None => find_library()?,
     };
+    check_library(&library)?;
     let library_bytes = fs::read(&library).map_err(|source| PackageError::Read {
         path: library.clone(),
         source,
@@ -140,14 +171,64 @@ pub fn write_fmu(
         path: out.to_owned(),
         source,
     };
-    if let Some(parent) = out.parent().filter(|p| !p.as_os_str().is_empty()) {
-        fs::create_dir_all(parent).map_err(write)?;
-    }
-    fs::write(out, bytes).map_err(write)?;
+    write_atomically(out, &bytes).map_err(write)?;
     Ok(Packed {
         guid: plant_fmu::guid(&network.to_json()),
         library,
     })
+}
+
+/// Checks that `library` can be the binary of an FMU: an ELF shared
+/// object of this platform whose segments lie inside the file
+/// ([`fmu_binary::check`]), exporting every function of
+/// [`fmu_binary::FMI2_FUNCTIONS`] (the FMU declares Co-Simulation and
+/// Model Exchange).
+pub fn check_library(library: &Path) -> Result<(), PackageError> {
+    let error = |source| PackageError::Library {
+        path: library.to_owned(),
+        source,
+    };
+    fmu_binary::check(library).map_err(error)?;
+    let exported = fmu_binary::exports(library).map_err(error)?;
+    let missing = fmu_binary::missing_functions(&exported, &fmu_binary::FMI2_FUNCTIONS);
+    if missing.is_empty() {
+        Ok(())
+    } else {
+        Err(PackageError::LibraryFunctions {
+            path: library.to_owned(),
+            missing,
+        })
+    }
+}
+
+/// Writes `bytes` to `out` (parent directories created) through a
+/// temporary file in the same directory, renamed over `out` once complete:
+/// a failed write leaves `out` as it was and removes the temporary file.
+fn write_atomically(out: &Path, bytes: &[u8]) -> io::Result<()> {
+    let parent = match out.parent().filter(|p| !p.as_os_str().is_empty()) {
+        Some(parent) => {
+            fs::create_dir_all(parent)?;
+            parent
+        }
+        None => Path::new("."),
+    };
+    let name = out
+        .file_name()
+        .map_or_else(|| "fmu".to_owned(), |n| n.to_string_lossy().into_owned());
+    let prefix = format!(".{name}.");
+    let mut builder = tempfile::Builder::new();
+    builder.prefix(&prefix).suffix(".partial");
+    // As `fs::write` would create it: read-write for all, less the umask.
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::PermissionsExt as _;
+        builder.permissions(fs::Permissions::from_mode(0o666));
+    }
+    let mut temporary = builder.tempfile_in(parent)?;
+    temporary.write_all(bytes)?;
+    temporary.as_file().sync_all()?;
+    temporary.persist(out).map_err(|e| e.error)?;
+    Ok(())
 }
 
 /// The plant library: `$DHN_PLANT_LIBRARY` if set, else

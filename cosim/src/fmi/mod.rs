@@ -5,8 +5,9 @@
 //! when the last [`Fmu`] or [`Instance`] using it is dropped; at most
 //! [`MAX_ENTRIES`] entries and [`MAX_UNPACKED_BYTES`], no entry outside the
 //! directory), parses `modelDescription.xml` ([`ModelDescription`]),
-//! loads `binaries/<platform>/<modelIdentifier>.so` and resolves every
-//! function of the Co-Simulation interface. [`Fmu::instantiate`] creates an
+//! checks `binaries/<platform>/<modelIdentifier>.so` (an ELF shared object
+//! of this platform, every segment inside the file: `fmu_binary::check`),
+//! loads it and resolves every function of the Co-Simulation interface. [`Fmu::instantiate`] creates an
 //! [`Instance`] whose methods map the FMI statuses to `Result`: `fmi2OK`
 //! and `fmi2Warning` succeed (messages logged by the FMU are kept for
 //! [`Instance::take_warnings`]), `fmi2Discard`, `fmi2Error` and `fmi2Fatal`
@@ -159,6 +160,19 @@ pub enum FmiError {
         /// The entry, e.g. `binaries/linux64/model.so`.
         entry: String,
     },
+    /// The FMU's shared library is not one this platform can load (a text
+    /// file, another machine's, or truncated): checked before `dlopen`,
+    /// which would crash on a truncated one.
+    #[error("the FMU {} has a library {entry} that cannot be loaded", path.display())]
+    Binary {
+        /// The FMU.
+        path: PathBuf,
+        /// The library's entry, e.g. `binaries/linux64/model.so`.
+        entry: String,
+        /// What is wrong with it.
+        #[source]
+        source: Box<fmu_binary::BinaryError>,
+    },
     /// The shared library lacks an FMI function.
     #[error("the FMU's library {} does not export {name}", library.display())]
     MissingFunction {
@@ -294,7 +308,8 @@ impl Fmu {
     /// Unpacks the FMU at `path` (within the limits of [`MAX_ENTRIES`] and
     /// [`MAX_UNPACKED_BYTES`]; an entry that would land outside the
     /// unpacked folder is refused), reads its model description and, if it
-    /// has a `<CoSimulation>` element, loads its library and resolves the
+    /// has a `<CoSimulation>` element, checks its library (a shared object
+    /// this platform can load, not truncated), loads it and resolves the
     /// Co-Simulation functions (a missing one is an error naming it).
     pub fn open(path: &Path) -> Result<Self, FmiError> {
         let io_error = |path: &Path| {
@@ -341,6 +356,11 @@ impl Fmu {
                         entry,
                     });
                 }
+                fmu_binary::check(&library).map_err(|source| FmiError::Binary {
+                    path: path.to_owned(),
+                    entry: entry.clone(),
+                    source: Box::new(source),
+                })?;
                 let api = ffi::Api::load(&library)?;
                 let version = api.version();
                 if !version.starts_with("2.") {
