@@ -6,10 +6,11 @@
 //! default the paper's 24 h DMPC day, `scenarios/paper/dmpc-24h.json`);
 //! Ctrl-C or SIGTERM stops it at the next communication point with its
 //! summary written (exit status 128 + the signal).
-//! `dhn simulate FMU --stop-time S --step H [--input FILE.csv] [--start
+//! `dhn simulate FMU --stop-time S --step H [--input FILE.csv]
+//! [--input-interpolation linear|hold] [--max-steps N] [--start
 //! NAME=VALUE]... [--out FILE.csv]` runs any FMI 2.0 Co-Simulation FMU at
-//! a fixed step. `dhn network line --buildings N --out FILE [--template
-//! FILE]` writes the generated network `line-N` (SPEC §6.1).
+//! a fixed step, like fmpy. `dhn network line --buildings N --out FILE
+//! [--template FILE]` writes the generated network `line-N` (SPEC §6.1).
 
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -87,23 +88,42 @@ enum Command {
         instance: PathBuf,
     },
     /// Run any FMI 2.0 Co-Simulation FMU at a fixed step, like `fmpy
-    /// simulate`: inputs from a CSV (zero-order hold), start values by name;
-    /// writes `time` and every output variable at each communication point
-    /// t_k = t_0 + k·H (t_0: the FMU's DefaultExperiment startTime, else 0).
+    /// simulate`: inputs from a CSV (read as fmpy reads it, or held), start
+    /// values by name; writes `time` and every output variable at each
+    /// communication point t_k = t_0 + k·H (t_0: the FMU's
+    /// DefaultExperiment startTime, else 0), and at each input event in
+    /// between when the FMU can vary its step. An FMU that ends the
+    /// simulation early (fmi2Discard with fmi2Terminated) ends the run
+    /// normally, its last row at fmi2LastSuccessfulTime.
     Simulate {
         /// The FMU file.
         fmu: PathBuf,
         /// Stop time [s]; must be t_0 plus a whole number of steps (no
         /// partial last step is taken: anything else is an error).
-        #[arg(long)]
+        #[arg(long, allow_negative_numbers = true)]
         stop_time: f64,
-        /// Communication step H [s].
-        #[arg(long)]
+        /// Communication step H [s], above the time resolution at the stop
+        /// time.
+        #[arg(long, allow_negative_numbers = true)]
         step: f64,
-        /// Input CSV: a `time` column (s, increasing), then input variables
-        /// by name; each row holds until the next row's time.
+        /// Input CSV: a `time` column (s, never decreasing), then input
+        /// variables by name.
         #[arg(long)]
         input: Option<PathBuf>,
+        /// How the input CSV is read between its rows. `linear` (fmpy's
+        /// way): continuous Real inputs interpolated linearly, a repeated
+        /// time a step change, every other input (and a discrete Real)
+        /// held from its row, and an input event (a repeated time, a
+        /// change of a discrete input) a communication point of its own
+        /// when the FMU can vary its step. `hold`: every input held from
+        /// its row to the next, a change between communication points
+        /// taken at the next one, times increasing.
+        #[arg(long, value_enum, default_value_t)]
+        input_interpolation: cosim::simulate::Interpolation,
+        /// Allow a run of up to N regular steps (default 100000); a longer
+        /// one is refused before the FMU is instantiated.
+        #[arg(long, value_name = "N")]
+        max_steps: Option<u64>,
         /// A start value, applied before initialization (repeatable); an
         /// Enumeration takes an item's name or its value
         /// (`HP.mode=reactive`).
@@ -220,6 +240,8 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             stop_time,
             step,
             input,
+            input_interpolation,
+            max_steps,
             start,
             out,
         } => {
@@ -231,19 +253,29 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 stop_time_s: stop_time,
                 step_s: step,
                 input,
+                input_interpolation,
+                max_steps,
                 start_values: start,
                 out,
             };
             let summary = cosim::simulate::simulate(&fmu, &settings, &mut |t, line| {
-                eprintln!("t = {t} s: {line}");
+                eprintln!("t = {} s: {line}", models::Num(t));
             })
             .with_context(|| format!("cannot simulate {}", fmu.display()))?;
+            if let Some(t) = summary.terminated_at_s {
+                eprintln!(
+                    "dhn: the FMU ended the simulation at t = {} s, before the stop time {} s \
+                     (fmi2DoStep returned fmi2Discard with fmi2Terminated)",
+                    models::Num(t),
+                    models::Num(stop_time)
+                );
+            }
             println!(
                 "{}: {} steps of {} s from t = {} s; {} outputs written to {}",
                 fmu.display(),
                 summary.steps,
-                step,
-                summary.start_time_s,
+                models::Num(step),
+                models::Num(summary.start_time_s),
                 summary.outputs.len(),
                 summary.out.display()
             );

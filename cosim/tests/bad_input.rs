@@ -14,7 +14,7 @@ use std::path::{Path, PathBuf};
 
 mod common;
 use common::limited::{run_limited, Limits};
-use common::{packed_fmu, repo, scenario_copy, text};
+use common::{assert_short_numbers, packed_fmu, repo, scenario_copy, text};
 
 const OPEN_LOOP: &str = "scenarios/open-loop/24h.json";
 
@@ -44,12 +44,7 @@ fn refused(scenario: &Path, extra: &[&str], needles: &[&str]) -> String {
         assert!(stderr.contains(needle), "{needle:?} not in {stderr}");
     }
     assert!(!out.exists(), "a refused scenario wrote {}", out.display());
-    let longest = stderr
-        .split(|c: char| !c.is_ascii_digit())
-        .map(str::len)
-        .max()
-        .unwrap_or(0);
-    assert!(longest < 20, "a {longest}-digit number: {stderr}");
+    assert_short_numbers(&stderr);
     stderr
 }
 

@@ -8,8 +8,8 @@ use std::fs;
 use std::path::Path;
 
 use cosim::fmi::{
-    Causality, FmiError, Fmu, Initial, ModelDescription, SimpleTypeKind, Status, Variability,
-    VariableType,
+    Causality, FmiError, Fmu, Initial, ModelDescription, SimpleTypeKind, Status, StepOutcome,
+    Variability, VariableType,
 };
 use importer_support::{compile_c, plant_fmu, toy_fmu, toy_model_description, zip_fmu};
 
@@ -342,8 +342,14 @@ fn the_plant_fmu_runs_through_the_importer_and_outlives_its_fmu_value() {
         .expect("a colder ambient for b");
     for k in 0..4 {
         let t = f64::from(k) * 900.0;
-        a.do_step(t, 900.0).expect("a steps");
-        b.do_step(t, 900.0).expect("b steps");
+        assert_eq!(
+            a.do_step(t, 900.0).expect("a steps"),
+            StepOutcome::Completed
+        );
+        assert_eq!(
+            b.do_step(t, 900.0).expect("b steps"),
+            StepOutcome::Completed
+        );
     }
     let (ya, yb) = (outputs(&mut a, &md), outputs(&mut b, &md));
     let tb = |y: &[(String, f64)]| y.iter().find(|(n, _)| n == "A.T_b").map(|(_, v)| *v);
@@ -447,8 +453,14 @@ fn a_c_fmu_logs_formatted_messages_warns_and_fails_mid_run() {
         ["[Warning] logStatusWarning: u = -2.5 is negative; the integral decreases"]
     );
     assert!(inst.take_warnings().is_empty(), "taken once");
-    inst.do_step(0.0, 0.5).expect("step 1");
-    inst.do_step(0.5, 0.5).expect("step 2");
+    assert_eq!(
+        inst.do_step(0.0, 0.5).expect("step 1"),
+        StepOutcome::Completed
+    );
+    assert_eq!(
+        inst.do_step(0.5, 0.5).expect("step 2"),
+        StepOutcome::Completed
+    );
     let e = inst.do_step(1.0, 0.5).expect_err("step 3 fails");
     assert_eq!(
         e.to_string(),

@@ -147,6 +147,12 @@ fn renumbered_description(xml: &str, plant: &Plant, setpoint_name: &str) -> Stri
 /// `dir/renumbered.fmu` from it (see the module's doc), its item
 /// `setpoint` called `setpoint_name`. Returns both FMUs.
 fn renumbered_fmu(dir: &Path, setpoint_name: &str) -> (PathBuf, PathBuf) {
+    renumbered_fmu_with(dir, setpoint_name, "")
+}
+
+/// [`renumbered_fmu`] with `defines` (C `#define` lines) in front of the
+/// wrapper's source.
+fn renumbered_fmu_with(dir: &Path, setpoint_name: &str, defines: &str) -> (PathBuf, PathBuf) {
     let plant_path = plant_fmu(dir);
     let opened = Fmu::open(&plant_path).expect("opens the plant FMU");
     let md = opened.model_description();
@@ -172,7 +178,7 @@ fn renumbered_fmu(dir: &Path, setpoint_name: &str) -> (PathBuf, PathBuf) {
          #define OUTER_SETPOINT {OUTER_SETPOINT}\n#define OUTER_REACTIVE {OUTER_REACTIVE}\n\
          #define INNER_SETPOINT {}\n#define INNER_REACTIVE {}\n\
          #define OUTER_GUID \"renumbered-{}\"\n#define PLANT_GUID \"{}\"\n\
-         #define PLANT_LIBRARY \"{PLANT_LIBRARY}\"\n",
+         #define PLANT_LIBRARY \"{PLANT_LIBRARY}\"\n{defines}",
         plant.mode_vr, plant.setpoint, plant.reactive, plant.guid, plant.guid
     );
     compile_c(&format!("{defines}{RENUMBERED_C}"), &library);
@@ -288,6 +294,7 @@ fn simulate_mode(dir: &Path, fmu: &Path, mode: &str) -> Result<String, String> {
             "{}-{mode}.csv",
             fmu.file_stem().unwrap_or_default().to_string_lossy()
         )),
+        ..Settings::default()
     };
     simulate(fmu, &settings, &mut |_, _| {})
         .map(|_| fs::read_to_string(&settings.out).expect("the output CSV"))
@@ -347,4 +354,42 @@ fn an_fmu_without_the_scenarios_mode_item_stops_the_run_before_it_starts() {
         "{stderr}"
     );
     assert!(!out.join("results.csv").exists(), "no step was taken");
+}
+
+#[test]
+fn a_plant_that_ends_the_simulation_early_ends_the_run_with_its_own_status() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let (_, stair) = renumbered_fmu_with(dir.path(), "setpoint", "#define TERMINATE_AT_S 1800.0\n");
+    let scenario = common::scenario_copy(dir.path(), "scenarios/paper/dmpc-10h.json", |s| {
+        s["duration_s"] = serde_json::json!(4 * 900);
+        s["sample_time_s"] = serde_json::json!(900);
+        s["output"] = serde_json::json!({ "plots": false });
+    });
+    let out = dir.path().join("out");
+    let run = dhn_run(&scenario, &out, Some(&stair));
+    let stderr = common::text(&run.stderr);
+    assert!(run.status.success(), "not a failure: {stderr}");
+    let message = "the plant FMU ended the simulation at t = 1800 s, after 2 of 4 steps \
+                   (fmi2DoStep(900, 900) returned fmi2Discard with fmi2Terminated)";
+    assert!(stderr.contains(message), "{stderr}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&fs::read_to_string(out.join("summary.json")).expect("summary.json"))
+            .expect("JSON");
+    assert_eq!(summary["status"], "terminated_early");
+    assert_eq!(summary["error"], serde_json::Value::Null);
+    assert_eq!(summary["steps_done"], 2);
+    assert_eq!(summary["warnings"][0], message);
+    let results = fs::read_to_string(out.join("results.csv")).expect("results.csv");
+    let times: Vec<&str> = results
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap_or_default())
+        .collect();
+    assert_eq!(
+        times,
+        ["0", "900", "1800"],
+        "the row the plant reached, then no more"
+    );
+    let last = results.lines().last().expect("rows");
+    assert!(last.ends_with(','), "the last row has no inputs: {last}");
 }

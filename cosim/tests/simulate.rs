@@ -7,8 +7,8 @@ use std::fs;
 use std::path::Path;
 
 use cosim::fmi::Fmu;
-use cosim::simulate::{simulate, Settings, SimulateError, StartValue};
-use importer_support::{plant_fmu, toy_fmu};
+use cosim::simulate::{simulate, Interpolation, Settings, SimulateError, StartValue};
+use importer_support::{plant_fmu, signals_fmu, toy_fmu};
 
 fn settings(dir: &Path, stop: f64, step: f64, input: Option<&str>, starts: &[&str]) -> Settings {
     let input = input.map(|text| {
@@ -25,6 +25,7 @@ fn settings(dir: &Path, stop: f64, step: f64, input: Option<&str>, starts: &[&st
             .map(|s| s.parse::<StartValue>().expect("NAME=VALUE"))
             .collect(),
         out: dir.join("out/result.csv"),
+        ..Settings::default()
     }
 }
 
@@ -50,13 +51,16 @@ fn read(path: &Path) -> String {
 fn toy_outputs_follow_the_zero_order_hold_inputs_exactly() {
     let dir = tempfile::tempdir().expect("a temporary directory");
     let fmu = toy_fmu(dir.path(), "");
-    let s = settings(
-        dir.path(),
-        3.0,
-        0.5,
-        Some("time,u\n0,1\n1.5,-2\n2.25,4\n"),
-        &[],
-    );
+    let s = Settings {
+        input_interpolation: Interpolation::Hold,
+        ..settings(
+            dir.path(),
+            3.0,
+            0.5,
+            Some("time,u\n0,1\n1.5,-2\n2.25,4\n"),
+            &[],
+        )
+    };
     let (summary, warnings) = run(&fmu, &s);
     let summary = summary.expect("runs");
     assert_eq!((summary.steps, summary.rows), (6, 7));
@@ -133,15 +137,23 @@ fn a_failing_step_keeps_the_rows_before_it() {
         panic!("a Run error, got {e}");
     };
     assert_eq!((*time_s, *rows), (1.5, 4));
-    let shown = e.to_string();
+    // As `dhn` prints it: the error and its sources, each said once.
+    let mut shown = e.to_string();
+    let mut source = std::error::Error::source(&e);
+    while let Some(s) = source {
+        shown.push_str(&format!(": {s}"));
+        source = s.source();
+    }
     assert!(
-        shown.contains("failed at t = 1.5 s after 4 output rows"),
+        shown.starts_with("the run failed at t = 1.5 s after 4 output rows"),
         "{shown}"
     );
-    assert!(
-        shown.contains("step 4 from t = 1.5 s (h = 0.5 s) fails on purpose"),
-        "{shown}"
-    );
+    for once in [
+        "fmi2DoStep returned Error",
+        "step 4 from t = 1.5 s (h = 0.5 s) fails on purpose",
+    ] {
+        assert_eq!(shown.matches(once).count(), 1, "{once:?} once in {shown}");
+    }
     assert_eq!(
         read(&s.out).lines().count(),
         5,
@@ -202,9 +214,9 @@ fn bad_settings_inputs_and_start_values_are_errors_naming_them() {
         (
             3.0,
             0.5,
-            Some("time,u\n0,1\n1,2\n1,3\n"),
+            Some("time,u\n0,1\n1,2\n0.5,3\n"),
             &[],
-            "line 4: time 1 s is not after",
+            "line 4: time 0.5 s is before the previous row's 1 s: times must not decrease",
         ),
         (
             3.0,
@@ -216,13 +228,31 @@ fn bad_settings_inputs_and_start_values_are_errors_naming_them() {
         (
             3.0,
             0.5,
-            Some("time,u\n1,1\n"),
+            Some(""),
             &[],
-            "the first row is at 1 s, after the start time 0 s",
+            "the file is empty: expected a header line `time,<input name>,…`",
         ),
     ];
     for (stop, step, input, starts, needle) in cases {
         let s = settings(dir.path(), stop, step, input, starts);
+        let e = run(&fmu, &s).0.expect_err(needle);
+        assert!(e.to_string().contains(needle), "{needle:?} not in {e}");
+    }
+    // Holding every row, times must increase and start at t_0.
+    for (input, needle) in [
+        (
+            "time,u\n0,1\n1,2\n1,3\n",
+            "line 4: time 1 s repeats the previous row's: with --input-interpolation hold times must increase",
+        ),
+        (
+            "time,u\n1,1\n",
+            "the first row is at 1 s, after the start time 0 s",
+        ),
+    ] {
+        let s = Settings {
+            input_interpolation: Interpolation::Hold,
+            ..settings(dir.path(), 3.0, 0.5, Some(input), &[])
+        };
         let e = run(&fmu, &s).0.expect_err(needle);
         assert!(e.to_string().contains(needle), "{needle:?} not in {e}");
     }
@@ -239,13 +269,16 @@ time,T_amb,HP.T_supply_set,HP.m_flow_set,A.m_flow_set,B.m_flow_set,C.m_flow_set
 ";
 
 fn plant_run(dir: &Path, fmu: &Path, name: &str) -> (Settings, String) {
-    let mut s = settings(
-        dir,
-        86400.0,
-        900.0,
-        Some(PLANT_INPUT),
-        &["HP.mode=reactive"],
-    );
+    let mut s = Settings {
+        input_interpolation: Interpolation::Hold,
+        ..settings(
+            dir,
+            86400.0,
+            900.0,
+            Some(PLANT_INPUT),
+            &["HP.mode=reactive"],
+        )
+    };
     s.out = dir.join(name);
     let (summary, warnings) = run(fmu, &s);
     let summary = summary.expect("the plant runs a day");
@@ -321,4 +354,69 @@ fn start_values_by_name_parse_by_type_including_enumeration_items() {
     s.start_values = vec!["HP.mode=sideways".parse().expect("NAME=VALUE")];
     let e = run(&fmu, &s).0.expect_err("no such item");
     assert!(e.to_string().contains("setpoint (1), reactive (2)"), "{e}");
+}
+
+#[test]
+fn string_inputs_are_held_from_their_row_and_step_changes_get_their_own_point() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let fmu = signals_fmu(dir.path(), true);
+    // fmpy cannot set a String input; dhn takes it as a discrete input:
+    // held from its row, a change an event.
+    let s = settings(
+        dir.path(),
+        2.0,
+        1.0,
+        Some("time,s,u_c\n0,warm,0\n0.5,warm,1\n0.5,hot,3\n2,cold,3\n"),
+        &[],
+    );
+    let summary = run(&fmu, &s).0.expect("runs");
+    assert_eq!(summary.terminated_at_s, None);
+    let csv = read(&s.out);
+    let column = |name: &str| -> Vec<String> {
+        let header: Vec<&str> = csv.lines().next().expect("header").split(',').collect();
+        let i = header.iter().position(|h| *h == name).expect(name);
+        csv.lines()
+            .skip(1)
+            .map(|l| l.split(',').nth(i).unwrap_or_default().to_owned())
+            .collect()
+    };
+    assert_eq!(
+        column("time"),
+        ["0", "0.5", "1", "2"],
+        "a point at the step change"
+    );
+    assert_eq!(column("y_s"), ["warm", "warm", "hot", "hot"]);
+    // u_c: 0 → 1 linearly up to 0.5, then 3 (the last row of t = 0.5).
+    assert_eq!(column("y_c"), ["0", "0", "3", "3"]);
+    assert_eq!(column("x"), ["0", "0", "1.5", "4.5"]);
+}
+
+#[test]
+fn an_fmu_that_ends_the_simulation_ends_the_run_with_its_last_row() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let fmu = signals_fmu(dir.path(), false);
+    let s = settings(dir.path(), 3.0, 1.0, None, &["terminate_at=1.5", "u_c=2"]);
+    let (summary, warnings) = run(&fmu, &s);
+    let summary = summary.expect("an early end is not an error");
+    assert_eq!(summary.terminated_at_s, Some(1.5));
+    assert_eq!((summary.steps, summary.rows), (2, 3));
+    assert_eq!(
+        read(&s.out).lines().last(),
+        Some("1.5,2,0,0,0,,3,2,0.5"),
+        "the outputs at fmi2LastSuccessfulTime"
+    );
+    assert!(
+        warnings.contains(&(
+            1.0,
+            "[OK] logEvents: the simulation ends at t = 1.5 s".to_owned()
+        )),
+        "{warnings:?}"
+    );
+    assert!(
+        warnings.contains(&(
+            1.5,
+            "[OK] logEvents: terminated at t = 1.5 s after 2 steps".to_owned()
+        )),
+        "fmi2Terminate is called: {warnings:?}"
+    );
 }

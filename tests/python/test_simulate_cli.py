@@ -1,7 +1,9 @@
-"""`dhn simulate` against fmpy's `simulate_fmu`: the same FMU, inputs and
-step give the same outputs (the same binary runs in both, so equal to
-1e-12 relative), for the plant FMU and for an FMU this project did not
-build (a pythonfmu slave made here).
+"""`dhn simulate` against fmpy's `simulate_fmu`: the same FMU, input CSV
+and step give the same outputs (the same binary runs in both, and dhn
+reads the CSV as fmpy does, so equal to 1e-12 relative), for the plant FMU
+and for an FMU this project did not build (a pythonfmu slave made here);
+`--input-interpolation hold` on one row per segment gives the same as the
+default on the segments written as step changes.
 
 pythonfmu's FMU binary embeds Python but does not link libpython: it
 expects the process that loads it to provide the interpreter's symbols
@@ -28,8 +30,9 @@ import textwrap
 import numpy as np
 import pytest
 from fmpy import simulate_fmu
+from fmpy.util import read_csv
 
-from fmu_helpers import INPUTS, piecewise_constant
+from fmu_helpers import INPUTS
 
 REPO = pathlib.Path(__file__).resolve().parents[2]
 DHN = REPO / "target" / "release" / "dhn"
@@ -57,8 +60,8 @@ def dhn() -> pathlib.Path:
 
 
 def write_input_csv(path: pathlib.Path, names, segments) -> None:
-    """One row per segment start: `dhn simulate` holds each row's values
-    until the next row's time."""
+    """One row per segment start: `dhn simulate --input-interpolation hold`
+    holds each row's values until the next row's time."""
     with open(path, "w", newline="") as f:
         w = csv.writer(f)
         w.writerow(["time", *names])
@@ -66,10 +69,20 @@ def write_input_csv(path: pathlib.Path, names, segments) -> None:
             w.writerow([repr(float(t)), *(repr(float(v)) for v in values)])
 
 
-def run_dhn(dhn, fmu, out, stop, step, input_csv=None, starts=(), env=None):
+def write_signals_csv(path: pathlib.Path, signals: np.ndarray) -> None:
+    """A structured array as the CSV both dhn and fmpy (`read_csv`) read."""
+    with open(path, "w", newline="") as f:
+        w = csv.writer(f)
+        w.writerow(signals.dtype.names)
+        for row in signals:
+            w.writerow([repr(float(v)) for v in row])
+
+
+def run_dhn(dhn, fmu, out, stop, step, input_csv=None, starts=(), env=None, extra=()):
     cmd = [str(dhn), "simulate", str(fmu), "--stop-time", str(stop), "--step", str(step), "--out", str(out)]
     if input_csv is not None:
         cmd += ["--input", str(input_csv)]
+    cmd += list(extra)
     for name, value in starts:
         cmd += ["--start", f"{name}={value}"]
     proc = subprocess.run(cmd, capture_output=True, text=True, env=env)
@@ -79,25 +92,35 @@ def run_dhn(dhn, fmu, out, stop, step, input_csv=None, starts=(), env=None):
     return rows[0], [[float(v) for v in row] for row in rows[1:]]
 
 
-def at_every_step(signals, step, stop):
-    """`signals` (a piecewise-constant input array for fmpy, each change
-    written twice) with a sample at every communication point as well.
-
-    fmpy's Input interpolates linearly between samples, w0·v0 + w1·v1 with
-    w1 = 1 − w0, which for v0 = v1 is not v0 in floating point (off by an
-    ulp or so); with a sample at the communication point itself the weights
-    are 0 and 1 and the value is exact, so fmpy hands the FMU exactly the
-    values `dhn simulate` does."""
-    have = set(signals["time"].tolist())
-    extra = []
-    for k in range(round(stop / step) + 1):
-        t = k * step
-        if t not in have:
-            row = signals[np.searchsorted(signals["time"], t, side="right") - 1].copy()
-            row["time"] = t
-            extra.append(row)
-    merged = np.concatenate([signals, np.array(extra, dtype=signals.dtype)])
-    return merged[np.argsort(merged["time"], kind="stable")]
+def run_both(dhn, fmu, tmp_path, names, segments, stop, step, starts=(), env=None):
+    """The segments written as step changes (each change twice at its
+    time) into one CSV, run by `dhn simulate` and by fmpy; and the hold
+    mode of dhn on one row per segment, which must give the same (to
+    rounding)."""
+    signals_csv = tmp_path / "signals.csv"
+    write_signals_csv(signals_csv, piecewise_constant_named(names, segments, stop))
+    header, rows = run_dhn(dhn, fmu, tmp_path / "out.csv", stop, step, signals_csv, starts, env=env)
+    result = simulate_fmu(
+        str(fmu),
+        fmi_type="CoSimulation",
+        start_time=0.0,
+        stop_time=stop,
+        step_size=step,
+        output_interval=step,
+        input=read_csv(str(signals_csv)),
+        start_values=dict(starts),
+    )
+    held_csv = tmp_path / "held.csv"
+    write_input_csv(held_csv, names, segments)
+    held = run_dhn(dhn, fmu, tmp_path / "held-out.csv", stop, step, held_csv, starts, env=env,
+                   extra=("--input-interpolation", "hold"))
+    # Equal to rounding: linear interpolation between two equal values,
+    # w0·v + (1 − w0)·v, may differ from v in its last bit, which a heat
+    # flow (a difference of large terms) amplifies to about 1e-11.
+    assert held[0] == header
+    np.testing.assert_allclose(np.array(held[1]), np.array(rows), rtol=1e-9, atol=0,
+                               err_msg="hold on one row per segment = the default on step changes")
+    return header, rows, result
 
 
 def assert_same(header, rows, result, stop, step):
@@ -121,19 +144,7 @@ def assert_same(header, rows, result, stop, step):
 @pytest.mark.parametrize("starts", [(), (("HP.mode", 2),)], ids=["setpoint", "reactive"])
 def test_plant_matches_fmpy(dhn, fmu_path, tmp_path, starts):
     stop, step = 86400.0, 900.0
-    input_csv = tmp_path / "input.csv"
-    write_input_csv(input_csv, INPUTS, PLANT_SEGMENTS)
-    header, rows = run_dhn(dhn, fmu_path, tmp_path / "out.csv", stop, step, input_csv, starts)
-    result = simulate_fmu(
-        fmu_path,
-        fmi_type="CoSimulation",
-        start_time=0.0,
-        stop_time=stop,
-        step_size=step,
-        output_interval=step,
-        input=at_every_step(piecewise_constant(PLANT_SEGMENTS, stop), step, stop),
-        start_values=dict(starts),
-    )
+    header, rows, result = run_both(dhn, fmu_path, tmp_path, INPUTS, PLANT_SEGMENTS, stop, step, starts)
     assert_same(header, rows, result, stop, step)
     # The comparison is not vacuous: the inputs move the plant.
     tb = np.array(rows)[:, header.index("A.T_b")]
@@ -223,22 +234,10 @@ def lag_fmu(tmp_path_factory) -> pathlib.Path:
 def test_pythonfmu_slave_matches_fmpy(dhn, lag_fmu, tmp_path, tau):
     stop, step = 10.0, 0.25
     starts = () if tau is None else (("tau", tau),)
-    input_csv = tmp_path / "input.csv"
-    write_input_csv(input_csv, ["u"], LAG_SEGMENTS)
-    header, rows = run_dhn(
-        dhn, lag_fmu, tmp_path / "out.csv", stop, step, input_csv, starts, env=embedded_python_env()
+    header, rows, result = run_both(
+        dhn, lag_fmu, tmp_path, ["u"], LAG_SEGMENTS, stop, step, starts, env=embedded_python_env()
     )
     assert header == ["time", "y", "count"]
-    result = simulate_fmu(
-        str(lag_fmu),
-        fmi_type="CoSimulation",
-        start_time=0.0,
-        stop_time=stop,
-        step_size=step,
-        output_interval=step,
-        input=at_every_step(piecewise_constant_named(["u"], LAG_SEGMENTS, stop), step, stop),
-        start_values=dict(starts),
-    )
     assert_same(header, rows, result, stop, step)
     ours = np.array(rows)
     np.testing.assert_array_equal(ours[:, 2], np.arange(len(ours)), "one count per step")

@@ -157,6 +157,14 @@ extern "C" fn sink(
     }));
 }
 
+/// `fmi2Get<Type>Status(component, kind, *value)`.
+type StatusFn<T> = unsafe extern "C" fn(fmi2Component, c_int, *mut T) -> RawStatus;
+
+/// `fmi2StatusKind` values.
+pub(crate) const FMI2_LAST_SUCCESSFUL_TIME: c_int = 2;
+/// `fmi2Terminated`.
+pub(crate) const FMI2_TERMINATED: c_int = 3;
+
 /// The FMI functions of one loaded shared library.
 pub(crate) struct Api {
     path: PathBuf,
@@ -229,6 +237,11 @@ pub(crate) struct Api {
         *const fmi2String,
     ) -> RawStatus,
     do_step: unsafe extern "C" fn(fmi2Component, f64, f64, fmi2Boolean) -> RawStatus,
+    /// `fmi2GetRealStatus` and `fmi2GetBooleanStatus`, asked after
+    /// `fmi2DoStep` returned `fmi2Discard`; optional, as a library without
+    /// them can still run (it cannot end a simulation early).
+    get_real_status: Option<StatusFn<f64>>,
+    get_boolean_status: Option<StatusFn<fmi2Boolean>>,
     // Last: the function pointers above point into it.
     _library: Library,
 }
@@ -283,6 +296,11 @@ impl Api {
             set_boolean: resolve!("fmi2SetBoolean"),
             set_string: resolve!("fmi2SetString"),
             do_step: resolve!("fmi2DoStep"),
+            // SAFETY: as for `resolve!`; the signatures are those of
+            // fmi2GetRealStatusTYPE and fmi2GetBooleanStatusTYPE.
+            get_real_status: unsafe { resolve(&library, path, "fmi2GetRealStatus") }.ok(),
+            // SAFETY: as above.
+            get_boolean_status: unsafe { resolve(&library, path, "fmi2GetBooleanStatus") }.ok(),
             _library: library,
         })
     }
@@ -489,6 +507,28 @@ impl Component {
     pub fn do_step(&mut self, t_s: f64, h_s: f64, no_set_state_prior: bool) -> RawStatus {
         // SAFETY: a live component; plain values.
         unsafe { (self.api.do_step)(self.c(), t_s, h_s, to_fmi2_boolean(no_set_state_prior)) }
+    }
+
+    /// `fmi2GetRealStatus(kind)`: the status and the value, or `None` if
+    /// the library lacks the function.
+    pub fn get_real_status(&mut self, kind: c_int) -> Option<(RawStatus, f64)> {
+        let f = self.api.get_real_status?;
+        let mut value = 0.0;
+        // SAFETY: a live component; `value` is a valid out-pointer for the
+        // call.
+        let status = unsafe { f(self.c(), kind, &mut value) };
+        Some((status, value))
+    }
+
+    /// `fmi2GetBooleanStatus(kind)`: the status and the value, or `None`
+    /// if the library lacks the function.
+    pub fn get_boolean_status(&mut self, kind: c_int) -> Option<(RawStatus, bool)> {
+        let f = self.api.get_boolean_status?;
+        let mut value: fmi2Boolean = 0;
+        // SAFETY: a live component; `value` is a valid out-pointer for the
+        // call.
+        let status = unsafe { f(self.c(), kind, &mut value) };
+        Some((status, value != 0))
     }
 
     /// `fmi2GetReal` of the first `min(vrs.len(), values.len())` pairs.

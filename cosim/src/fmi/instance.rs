@@ -14,7 +14,23 @@ use std::sync::Arc;
 use tempfile::TempDir;
 
 use super::ffi::{self, format_record, Component, RawStatus};
+use super::ffi::{FMI2_LAST_SUCCESSFUL_TIME, FMI2_TERMINATED};
 use super::{FmiError, Status};
+
+/// How an `fmi2DoStep` that did not fail ended.
+#[derive(Debug, Clone, Copy, PartialEq)]
+#[must_use]
+pub enum StepOutcome {
+    /// `fmi2OK` or `fmi2Warning`: the step to t + h was taken.
+    Completed,
+    /// `fmi2Discard` with `fmi2Terminated`: the FMU ended the simulation
+    /// at `time_s` (`fmi2LastSuccessfulTime`, at most t + h); no further
+    /// step may be taken, only `fmi2Terminate`.
+    Terminated {
+        /// The time the FMU reached [s].
+        time_s: f64,
+    },
+}
 
 /// Where the instance is in the FMI 2.0 Co-Simulation state machine, as
 /// far as the importer needs to know for cleaning up.
@@ -71,25 +87,41 @@ impl Instance {
     ) -> Result<(), FmiError> {
         let mark = self.component.log().len();
         let status = Status::from_raw(f(&mut self.component));
+        self.finish(function, mark, status)
+    }
+
+    /// Maps the `status` of `function`: `Ok` for `fmi2OK` and
+    /// `fmi2Warning`, else [`Instance::failure`].
+    fn finish(
+        &mut self,
+        function: &'static str,
+        mark: usize,
+        status: Status,
+    ) -> Result<(), FmiError> {
         match status {
             Status::Ok | Status::Warning => Ok(()),
-            _ => {
-                if !matches!(status, Status::Discard) {
-                    self.phase = Phase::Failed;
-                }
-                let log = self
-                    .component
-                    .log()
-                    .drain_from(mark)
-                    .iter()
-                    .map(format_record)
-                    .collect();
-                Err(FmiError::Call {
-                    function,
-                    status,
-                    log,
-                })
-            }
+            _ => Err(self.failure(function, mark, status)),
+        }
+    }
+
+    /// The error of a call of `function` that returned `status`, with the
+    /// FMU's log lines since `mark`; after `fmi2Error` or `fmi2Fatal` only
+    /// `fmi2FreeInstance` is left.
+    fn failure(&mut self, function: &'static str, mark: usize, status: Status) -> FmiError {
+        if !matches!(status, Status::Discard) {
+            self.phase = Phase::Failed;
+        }
+        let log = self
+            .component
+            .log()
+            .drain_from(mark)
+            .iter()
+            .map(format_record)
+            .collect();
+        FmiError::Call {
+            function,
+            status,
+            log,
         }
     }
 
@@ -216,8 +248,42 @@ impl Instance {
     }
 
     /// `fmi2DoStep(t_s, h_s, noSetFMUStatePriorToCurrentPoint = true)`.
-    pub fn do_step(&mut self, t_s: f64, h_s: f64) -> Result<(), FmiError> {
-        self.call("fmi2DoStep", |c| c.do_step(t_s, h_s, true))
+    ///
+    /// `fmi2Discard` with `fmi2GetBooleanStatus(fmi2Terminated)` true is
+    /// the FMU ending the simulation (FMI 2.0.4 §4.2.3): the outcome is
+    /// [`StepOutcome::Terminated`] at `fmi2GetRealStatus(
+    /// fmi2LastSuccessfulTime)`, as fmpy and fmusim take it, and what the
+    /// FMU logged stays for [`Instance::take_warnings`]. Any other
+    /// `fmi2Discard` is an error.
+    pub fn do_step(&mut self, t_s: f64, h_s: f64) -> Result<StepOutcome, FmiError> {
+        let mark = self.component.log().len();
+        let status = Status::from_raw(self.component.do_step(t_s, h_s, true));
+        if status != Status::Discard {
+            return self
+                .finish("fmi2DoStep", mark, status)
+                .map(|()| StepOutcome::Completed);
+        }
+        let ok = |raw| matches!(Status::from_raw(raw), Status::Ok | Status::Warning);
+        match self.component.get_boolean_status(FMI2_TERMINATED) {
+            Some((raw, true)) if ok(raw) => {}
+            _ => {
+                return self
+                    .finish("fmi2DoStep", mark, status)
+                    .map(|()| StepOutcome::Completed)
+            }
+        }
+        match self.component.get_real_status(FMI2_LAST_SUCCESSFUL_TIME) {
+            Some((raw, time_s)) if ok(raw) => Ok(StepOutcome::Terminated { time_s }),
+            Some((raw, _)) => Err(self.failure(
+                "fmi2GetRealStatus(fmi2LastSuccessfulTime)",
+                mark,
+                Status::from_raw(raw),
+            )),
+            None => Err(FmiError::MissingFunction {
+                library: self.library_path().to_owned(),
+                name: "fmi2GetRealStatus",
+            }),
+        }
     }
 
     /// `fmi2Terminate`.

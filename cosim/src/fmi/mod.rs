@@ -31,7 +31,7 @@ mod model_description;
 mod unpack;
 mod xml;
 
-pub use instance::Instance;
+pub use instance::{Instance, StepOutcome};
 pub use model_description::{
     BaseUnit, Causality, CoSimulation, DefaultExperiment, DisplayUnit, EnumerationItem, Initial,
     ModelDescription, ModelExchange, ModelStructure, ScalarVariable, SimpleType, SimpleTypeKind,

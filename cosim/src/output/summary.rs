@@ -17,6 +17,11 @@ pub enum RunStatus {
     /// The run was stopped by a signal (SIGINT, SIGTERM) at a
     /// communication point.
     Interrupted,
+    /// The plant FMU ended the simulation before the last step
+    /// (`fmi2DoStep` returned `fmi2Discard` with `fmi2Terminated`): the
+    /// results up to the time it reached, then a normal end.
+    #[serde(rename = "terminated_early")]
+    TerminatedEarly,
 }
 
 /// Wall-clock figures of a run [s] (they differ from run to run).

@@ -29,7 +29,7 @@ use std::time::Instant;
 use controller::{termination_code, CentralizedProblem, ControllerError, Decision, Measurement};
 use models::{Num, Segment, StateLayout};
 
-use crate::fmi::{Causality, FmiError, Fmu, Instance, VariableType};
+use crate::fmi::{Causality, FmiError, Fmu, Instance, StepOutcome, VariableType};
 use crate::interrupt;
 use crate::output::metrics::{self, BuildingSeries};
 use crate::output::plots::AdmmPlotData;
@@ -203,6 +203,25 @@ pub enum Failure {
         /// t_k [s] of the last row written.
         time_s: f64,
     },
+    /// The plant FMU ended the simulation early; not an error: the run
+    /// ends with [`RunStatus::TerminatedEarly`].
+    #[error(
+        "the plant FMU ended the simulation at t = {} s, after {steps_done} of {steps} steps \
+         (fmi2DoStep({}, {}) returned fmi2Discard with fmi2Terminated)",
+        Num(*time_s), Num(*step_from_s), Num(*step_s)
+    )]
+    PlantTerminated {
+        /// The time the plant reached (`fmi2LastSuccessfulTime`) [s].
+        time_s: f64,
+        /// The step it ended in: t_k and T_s [s].
+        step_from_s: f64,
+        /// T_s [s].
+        step_s: f64,
+        /// Whole steps taken.
+        steps_done: usize,
+        /// Steps of the scenario.
+        steps: usize,
+    },
     /// The controller's decision cannot be applied.
     #[error(
         "controller `{controller}` at t = {} s: {what}; the decision was not applied",
@@ -331,6 +350,15 @@ pub fn run_with_controller(
     };
     if signal.is_some() {
         summary.status = RunStatus::Interrupted;
+    }
+    if let Some(ended @ Failure::PlantTerminated { .. }) = &failure {
+        // The plant's own end: the run's, not a failure.
+        let message = ended.to_string();
+        eprintln!("dhn: {message}");
+        summary.status = RunStatus::TerminatedEarly;
+        summary.error = None;
+        summary.warnings.insert(0, message);
+        failure = None;
     }
     if let Err(e) = summary.write(&out_dir.join("summary.json")) {
         failure.get_or_insert(e.into());
@@ -556,7 +584,7 @@ fn simulate(
         results.write_row(&row(t, &y, Some((&u, &decision.diagnostics))))?;
         let stepped = instance.do_step(t, scenario.sample_time_s);
         collect_warnings(&mut instance, t, record, progress);
-        fmi(
+        let outcome = fmi(
             || {
                 format!(
                     "fmi2DoStep({}, {}) failed",
@@ -567,6 +595,30 @@ fn simulate(
             stepped,
         )?;
         let t_next = scenario.time_s(k + 1);
+        if let StepOutcome::Terminated { time_s } = outcome {
+            // The last row, at the time the plant reached, without inputs
+            // (like t_N's); a whole step counts as taken.
+            read(&mut instance, &mut y, time_s)?;
+            results.write_row(&row(time_s, &y, None))?;
+            if time_s == t_next {
+                let plant_s = clock.elapsed().as_secs_f64();
+                record.points.push(y.clone());
+                record.controller_s.push(controller_s);
+                record.plant_s.push(plant_s);
+                record.steps_done = k + 1;
+                timings.write_row(&[Some(k as f64), Some(t), Some(controller_s), Some(plant_s)])?;
+            }
+            let terminated = instance.terminate();
+            collect_warnings(&mut instance, time_s, record, progress);
+            fmi(|| "fmi2Terminate failed".to_owned(), terminated)?;
+            return Err(Failure::PlantTerminated {
+                time_s,
+                step_from_s: t,
+                step_s: scenario.sample_time_s,
+                steps_done: record.steps_done,
+                steps,
+            });
+        }
         read(&mut instance, &mut y, t_next)?;
         let plant_s = clock.elapsed().as_secs_f64();
         record.controller_s.push(controller_s);

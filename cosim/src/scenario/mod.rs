@@ -20,7 +20,7 @@
 mod bounds;
 mod controller;
 mod signal;
-mod steps;
+pub(crate) mod steps;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};

@@ -36,6 +36,55 @@ impl Default for Limits {
     }
 }
 
+/// A time grid: `span_s / step_s` steps, whose largest time in magnitude
+/// is `last_s`.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Grid {
+    /// The time the steps cover [s], ≥ 0.
+    pub span_s: f64,
+    /// The largest |t| of the grid [s].
+    pub last_s: f64,
+    /// The step [s], positive and finite.
+    pub step_s: f64,
+}
+
+/// Why a [`Grid`] is refused.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) enum GridError {
+    /// More steps than allowed (`steps`, not rounded).
+    TooMany { steps: f64, max_steps: u64 },
+    /// t + step == t at the grid's last time.
+    BelowResolution,
+    /// The span is not a whole number of steps (`steps`, not rounded).
+    NotWhole { steps: f64 },
+}
+
+/// The number of steps of `grid`: at most `max_steps` (and 2^53, where
+/// t_k = k·step stops being exact), the step resolvable at the last time,
+/// and a whole number (within 1e-9 relative). Shared by scenarios and
+/// `dhn simulate`.
+pub(crate) fn count(grid: &Grid, max_steps: u64) -> Result<u64, GridError> {
+    let ratio = grid.span_s / grid.step_s;
+    let max_steps = max_steps.min(MAX_EXACT_STEPS as u64);
+    // Step counts up to 2^53 are exact in an f64.
+    if ratio > max_steps as f64 {
+        return Err(GridError::TooMany {
+            steps: ratio,
+            max_steps,
+        });
+    }
+    if grid.last_s + grid.step_s == grid.last_s {
+        return Err(GridError::BelowResolution);
+    }
+    let steps = ratio.round();
+    if (ratio - steps).abs() > STEP_COUNT_TOLERANCE * ratio {
+        return Err(GridError::NotWhole { steps: ratio });
+    }
+    // A whole number in [0, 2^53]: the conversion is exact.
+    #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
+    Ok(steps as u64)
+}
+
 /// The number of steps N = duration / T_s of a scenario `file`: both
 /// positive and finite (already checked), N within the limit, T_s
 /// resolvable at t = duration, and N a whole number.
@@ -51,31 +100,8 @@ pub(super) fn step_count(
         value: Num(value).to_string(),
         expected,
     };
-    let ratio = duration_s / sample_time_s;
-    let max_steps = limits.max_steps.min(MAX_EXACT_STEPS);
-    // Step counts up to 2^53 are exact in an f64.
-    if ratio > max_steps as f64 {
-        return Err(ScenarioError::TooManySteps {
-            file: file.to_owned(),
-            duration_s,
-            sample_time_s,
-            steps: ratio,
-            max_steps,
-        });
-    }
-    if duration_s + sample_time_s == duration_s {
-        return Err(invalid(
-            "sample_time_s",
-            sample_time_s,
-            format!(
-                "a step above the time resolution at t = duration_s = {} s (t + sample_time_s == t there)",
-                Num(duration_s)
-            ),
-        ));
-    }
-    let steps = ratio.round();
-    if steps < 1.0 || (ratio - steps).abs() > STEP_COUNT_TOLERANCE * ratio {
-        return Err(invalid(
+    let not_whole = |ratio: f64| {
+        invalid(
             "sample_time_s",
             sample_time_s,
             format!(
@@ -83,10 +109,35 @@ pub(super) fn step_count(
                 Num(duration_s),
                 Num(ratio)
             ),
-        ));
+        )
+    };
+    let grid = Grid {
+        span_s: duration_s,
+        last_s: duration_s,
+        step_s: sample_time_s,
+    };
+    let max_steps = u64::try_from(limits.max_steps).unwrap_or(u64::MAX);
+    match count(&grid, max_steps) {
+        Ok(0) => Err(not_whole(duration_s / sample_time_s)),
+        // At most 2^53 (checked), which fits a usize on 64-bit targets.
+        Ok(steps) => Ok(usize::try_from(steps).unwrap_or(usize::MAX)),
+        Err(GridError::TooMany { steps, max_steps }) => Err(ScenarioError::TooManySteps {
+            file: file.to_owned(),
+            duration_s,
+            sample_time_s,
+            steps,
+            max_steps: usize::try_from(max_steps).unwrap_or(usize::MAX),
+        }),
+        Err(GridError::BelowResolution) => Err(invalid(
+            "sample_time_s",
+            sample_time_s,
+            format!(
+                "a step above the time resolution at t = duration_s = {} s (t + sample_time_s == t there)",
+                Num(duration_s)
+            ),
+        )),
+        Err(GridError::NotWhole { steps }) => Err(not_whole(steps)),
     }
-    // A whole number in [1, 2^53]: the conversion is exact.
-    Ok(steps as usize)
 }
 
 #[cfg(test)]

@@ -1,10 +1,16 @@
 //! What goes into the FMU: values typed by their variable (start values
-//! and input cells) and the input CSV, held from row to row.
+//! and input cells) and the input CSV, read between its rows as
+//! [`Interpolation`] says (see [`super::interpolate`]).
 
 use std::path::Path;
 
+use models::Num;
+
+use super::interpolate::{self, Interpolation, Kind};
 use super::{SimulateError, StartValue, TIME_SLACK};
-use crate::fmi::{Causality, FmiError, Instance, ModelDescription, ScalarVariable, VariableType};
+use crate::fmi::{
+    Causality, FmiError, Instance, ModelDescription, ScalarVariable, Variability, VariableType,
+};
 
 /// A typed value for one variable.
 #[derive(Debug, Clone, PartialEq)]
@@ -77,29 +83,46 @@ pub(super) fn parse_start(
     Ok((var.value_reference, value))
 }
 
-/// The input CSV: rows of typed values, held from each row's time to the
-/// next.
+/// The input CSV: rows of typed values, read between rows as its
+/// [`Interpolation`] says.
 #[derive(Debug, Clone, PartialEq)]
 pub struct InputTable {
     names: Vec<String>,
     vrs: Vec<u32>,
+    /// How each column is interpolated ([`Interpolation::Linear`]).
+    kinds: Vec<Kind>,
     pub(super) times: Vec<f64>,
     rows: Vec<Vec<Value>>,
+    interpolation: Interpolation,
+    /// The input events ([`Interpolation::Linear`]; none when holding).
+    events: Vec<f64>,
 }
 
 impl InputTable {
-    /// Reads `path` against the FMU's inputs: a `time` column first, then
-    /// input variables by name; times strictly increasing.
-    pub fn from_csv(path: &Path, md: &ModelDescription) -> Result<Self, SimulateError> {
+    /// Reads `path` (a regular file of at most
+    /// [`crate::scenario::MAX_PROFILE_CSV_BYTES`]) against the FMU's
+    /// inputs: a `time` column first, then input variables by name; times
+    /// never decreasing (with [`Interpolation::Hold`], increasing).
+    pub fn from_csv(
+        path: &Path,
+        md: &ModelDescription,
+        interpolation: Interpolation,
+    ) -> Result<Self, SimulateError> {
         let error = |message: String| SimulateError::Input {
             path: path.to_owned(),
             message,
         };
+        let bytes = models::file::read_bounded(path, crate::scenario::MAX_PROFILE_CSV_BYTES)
+            .map_err(|e| error(e.to_string()))?;
         let mut reader = csv::ReaderBuilder::new()
             .trim(csv::Trim::All)
-            .from_path(path)
-            .map_err(|e| error(e.to_string()))?;
+            .from_reader(bytes.as_slice());
         let header = reader.headers().map_err(|e| error(e.to_string()))?.clone();
+        if header.iter().all(str::is_empty) {
+            return Err(error(
+                "the file is empty: expected a header line `time,<input name>,…`".to_owned(),
+            ));
+        }
         if header.get(0) != Some("time") {
             return Err(error(format!(
                 "line 1: the first column is {:?}, expected \"time\"",
@@ -123,11 +146,23 @@ impl InputTable {
             }
             vars.push(var);
         }
+        let discrete_variability = |v: &ScalarVariable| {
+            matches!(v.variability, Variability::Discrete | Variability::Tunable)
+        };
         let mut table = Self {
             names: vars.iter().map(|v| v.name.clone()).collect(),
             vrs: vars.iter().map(|v| v.value_reference).collect(),
+            kinds: vars
+                .iter()
+                .map(|v| match v.value {
+                    VariableType::Real { .. } if !discrete_variability(v) => Kind::Continuous,
+                    _ => Kind::Discrete,
+                })
+                .collect(),
             times: Vec::new(),
             rows: Vec::new(),
+            interpolation,
+            events: Vec::new(),
         };
         for record in reader.records() {
             let record = record.map_err(|e| error(e.to_string()))?;
@@ -141,9 +176,18 @@ impl InputTable {
                     error(format!("line {line}: time {time_text:?}: expected seconds"))
                 })?;
             if let Some(&last) = table.times.last() {
-                if time <= last {
+                if time < last {
                     return Err(error(format!(
-                        "line {line}: time {time} s is not after the previous row's {last} s: times must increase"
+                        "line {line}: time {} s is before the previous row's {} s: times must not decrease",
+                        Num(time),
+                        Num(last)
+                    )));
+                }
+                if time == last && interpolation == Interpolation::Hold {
+                    return Err(error(format!(
+                        "line {line}: time {} s repeats the previous row's: with --input-interpolation hold \
+                         times must increase (the default, linear, takes a repeated time as a step change)",
+                        Num(time)
                     )));
                 }
             }
@@ -163,6 +207,10 @@ impl InputTable {
         if table.times.is_empty() {
             return Err(error("no rows after the header".to_owned()));
         }
+        if interpolation == Interpolation::Linear {
+            let events_of: Vec<bool> = vars.iter().map(|v| discrete_variability(v)).collect();
+            table.events = interpolate::events(&table.times, &table.rows, &events_of);
+        }
         Ok(table)
     }
 
@@ -171,36 +219,58 @@ impl InputTable {
         &self.names
     }
 
-    /// The row in force at `t`: the one with the largest time ≤ t (within
-    /// the slack); the first row before it (never used: [`super::simulate`]
-    /// checks that the first row is at or before the start time).
-    fn row_at(&self, t: f64) -> &[Value] {
-        let slack = TIME_SLACK * t.abs().max(1.0);
-        let n = self.times.partition_point(|&ti| ti <= t + slack);
-        &self.rows[n.saturating_sub(1)]
+    /// The first input event after `t` ([`Interpolation::Linear`] only).
+    pub(super) fn next_event(&self, t: f64) -> Option<f64> {
+        interpolate::next_event(&self.events, t)
     }
 
-    /// Sets the inputs in force at `t`.
-    pub(super) fn apply(&self, instance: &mut Instance, t: f64) -> Result<(), FmiError> {
-        let row = self.row_at(t);
+    /// The value of column `c` at `t`; `after_event`: past an event at `t`
+    /// (in every step), not yet (while initializing).
+    fn value_at(&self, c: usize, t: f64, after_event: bool) -> Value {
+        match (self.interpolation, self.kinds[c]) {
+            (Interpolation::Hold, _) => {
+                let slack = TIME_SLACK * t.abs().max(1.0);
+                let n = self.times.partition_point(|&ti| ti <= t + slack);
+                self.rows[n.saturating_sub(1)][c].clone()
+            }
+            (Interpolation::Linear, Kind::Continuous) => {
+                let real = |i: usize| match self.rows[i][c] {
+                    Value::Real(v) => v,
+                    _ => f64::NAN,
+                };
+                Value::Real(interpolate::continuous(&self.times, real, t, after_event))
+            }
+            (Interpolation::Linear, Kind::Discrete) => {
+                self.rows[interpolate::discrete_row(&self.times, t, after_event)][c].clone()
+            }
+        }
+    }
+
+    /// Sets the inputs at `t` (see [`InputTable::value_at`]).
+    pub(super) fn apply(
+        &self,
+        instance: &mut Instance,
+        t: f64,
+        after_event: bool,
+    ) -> Result<(), FmiError> {
         let (mut rv, mut rx) = (Vec::new(), Vec::new());
         let (mut iv, mut ix) = (Vec::new(), Vec::new());
         let (mut bv, mut bx) = (Vec::new(), Vec::new());
-        for (&vr, value) in self.vrs.iter().zip(row) {
-            match value {
+        for (c, &vr) in self.vrs.iter().enumerate() {
+            match self.value_at(c, t, after_event) {
                 Value::Real(x) => {
                     rv.push(vr);
-                    rx.push(*x);
+                    rx.push(x);
                 }
                 Value::Integer(x) => {
                     iv.push(vr);
-                    ix.push(*x);
+                    ix.push(x);
                 }
                 Value::Boolean(x) => {
                     bv.push(vr);
-                    bx.push(*x);
+                    bx.push(x);
                 }
-                Value::String(_) => value.set(instance, vr)?,
+                value @ Value::String(_) => value.set(instance, vr)?,
             }
         }
         if !rv.is_empty() {

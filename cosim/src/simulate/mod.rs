@@ -1,8 +1,9 @@
 //! `dhn simulate`: a generic fixed-step run of any FMI 2.0 Co-Simulation
 //! FMU, like `fmpy simulate`.
 //!
-//! The sequence is the one fmpy's `simulate_fmu` follows, so that the two
-//! give the same outputs for the same FMU, inputs and step:
+//! The sequence is the one fmpy's `simulate_fmu` follows (fmpy 0.3,
+//! `fmpy/simulation.py`, `simulateCS`), so that the two give the same
+//! outputs for the same FMU, input file and step:
 //!
 //! 1. `fmi2SetupExperiment(t_0, stop)` with t_0 the DefaultExperiment's
 //!    startTime (else 0) and no tolerance;
@@ -10,29 +11,45 @@
 //!    type;
 //! 3. `fmi2EnterInitializationMode`, the inputs at t_0,
 //!    `fmi2ExitInitializationMode`, then the outputs at t_0 are recorded;
-//! 4. for k = 0, 1, …: the inputs at t_k, `fmi2DoStep(t_k, t_{k+1} − t_k)`,
-//!    the outputs at t_{k+1}. Communication points are t_k = t_0 + k·H,
-//!    computed from the integer k, never by repeated addition.
+//! 4. until the stop time: the inputs at t, `fmi2DoStep(t, t' − t)`, the
+//!    outputs at t'. The regular communication points are t_k = t_0 + k·H,
+//!    computed from the integer k, never by repeated addition; with the
+//!    default [`Interpolation::Linear`] and an FMU that can vary its step
+//!    (`canHandleVariableCommunicationStepSize`), an input event before
+//!    the next t_k is a communication point of its own (a row of the
+//!    output);
+//! 5. `fmi2DoStep` returning `fmi2Discard` with `fmi2Terminated` ends the
+//!    run early and normally: the outputs at `fmi2LastSuccessfulTime` are
+//!    the last row, then `fmi2Terminate` (as fmpy and fmusim do).
 //!
-//! Inputs come from a CSV file: a `time` column (s, strictly increasing),
-//! then input variables by name. Each row's values hold from its time to
-//! the next row's (zero-order hold): over [t_k, t_{k+1}) the FMU gets the
-//! row with the largest time ≤ t_k (within 1e-9 relative). The output CSV
-//! has `time`, then every output variable by name (Booleans as 0 and 1),
-//! one row per communication point including t_0; numbers are written in
-//! Rust's shortest round-trip form, so they read back bit for bit.
+//! Inputs come from a CSV file: a `time` column (s), then input variables
+//! by name, read between rows as [`Interpolation`] says (see
+//! [`interpolate`]). The output CSV has `time`, then every output variable
+//! by name (Booleans as 0 and 1), one row per communication point
+//! including t_0; numbers are written in Rust's shortest round-trip form,
+//! so they read back bit for bit.
+//!
+//! A run is bounded: H must be above the time resolution at the stop time
+//! (t + H > t) and the run at most [`DEFAULT_MAX_STEPS`] regular steps
+//! unless [`Settings::max_steps`] allows more.
 
 use std::fs::File;
 use std::io::{self, Write};
 use std::path::{Path, PathBuf};
 
-use crate::fmi::{FmiError, Fmu, Instance, ModelDescription};
+use models::Num;
+
+use crate::fmi::{FmiError, Fmu, Instance, ModelDescription, StepOutcome};
+use crate::scenario::steps::{self, Grid};
+pub use crate::scenario::DEFAULT_MAX_STEPS;
 
 mod inputs;
+mod interpolate;
 mod outputs;
 
 use inputs::parse_start;
 pub use inputs::InputTable;
+pub use interpolate::Interpolation;
 use outputs::Outputs;
 
 /// Relative slack in comparing times (stop time, input row times).
@@ -47,6 +64,11 @@ pub struct Settings {
     pub step_s: f64,
     /// The input CSV file, if any.
     pub input: Option<PathBuf>,
+    /// How the input file is read between its rows.
+    pub input_interpolation: Interpolation,
+    /// The most regular steps the run may take (`None`:
+    /// [`DEFAULT_MAX_STEPS`]; at most 2^53).
+    pub max_steps: Option<u64>,
     /// Start values by variable name, applied before initialization.
     pub start_values: Vec<StartValue>,
     /// The output CSV file.
@@ -113,7 +135,7 @@ pub enum SimulateError {
         source: io::Error,
     },
     /// A call failed during the run; the output up to the failure is kept.
-    #[error("the run failed at t = {time_s} s after {rows} output rows (kept in {}): {source}", out.display())]
+    #[error("the run failed at t = {} s after {rows} output rows (kept in {})", Num(*time_s), out.display())]
     Run {
         /// The communication point of the failed call [s].
         time_s: f64,
@@ -132,8 +154,12 @@ pub enum SimulateError {
 pub struct Summary {
     /// The start time t_0 [s].
     pub start_time_s: f64,
-    /// Number of steps taken.
+    /// Number of `fmi2DoStep` calls (the regular steps, and those to input
+    /// events).
     pub steps: u64,
+    /// The time the FMU ended the simulation at, if it did before the stop
+    /// time (`fmi2Discard` with `fmi2Terminated`).
+    pub terminated_at_s: Option<f64>,
     /// Output rows written (steps + 1).
     pub rows: usize,
     /// The output variables, in column order.
@@ -144,36 +170,57 @@ pub struct Summary {
 
 impl Settings {
     /// Checks the step and the stop time (against the start time t_0):
-    /// H > 0 and stop − t_0 a whole, positive-or-zero number of steps
-    /// (within 1e-9 relative); returns that number.
+    /// H > 0, above the time resolution at the stop time, stop − t_0 a
+    /// whole number of steps (within 1e-9 relative) and at most
+    /// [`Settings::max_steps`] of them; returns that number.
     pub fn validate(&self, start_time_s: f64) -> Result<u64, SimulateError> {
-        let h = self.step_s;
+        let (h, stop) = (self.step_s, self.stop_time_s);
+        let settings = |message: String| SimulateError::Settings(message);
         if !(h.is_finite() && h > 0.0) {
-            return Err(SimulateError::Settings(format!(
-                "--step {h}: expected a positive number of seconds"
+            return Err(settings(format!(
+                "--step {}: expected a positive number of seconds",
+                Num(h)
             )));
         }
-        let span = self.stop_time_s - start_time_s;
+        let span = stop - start_time_s;
         if !span.is_finite() || span < -TIME_SLACK * start_time_s.abs().max(1.0) {
-            return Err(SimulateError::Settings(format!(
-                "--stop-time {}: expected a time at or after the start time {start_time_s} s",
-                self.stop_time_s
+            return Err(settings(format!(
+                "--stop-time {}: expected a time at or after the start time {} s",
+                Num(stop),
+                Num(start_time_s)
             )));
         }
-        let n = (span / h).round().max(0.0);
-        let last = start_time_s + n * h;
-        if (last - self.stop_time_s).abs() > TIME_SLACK * self.stop_time_s.abs().max(h) {
-            return Err(SimulateError::Settings(format!(
-                "--stop-time {}: not a whole number of --step {h} s after the start time {start_time_s} s \
+        let max_steps = self.max_steps.unwrap_or(DEFAULT_MAX_STEPS as u64);
+        let grid = Grid {
+            span_s: span.max(0.0),
+            last_s: stop.abs().max(start_time_s.abs()),
+            step_s: h,
+        };
+        match steps::count(&grid, max_steps) {
+            Ok(n) => Ok(n),
+            Err(steps::GridError::TooMany { steps, max_steps }) => Err(settings(format!(
+                "--stop-time {} with --step {} from the start time {} s is {} steps: expected at most \
+                 {max_steps} (pass --max-steps N to allow more)",
+                Num(stop),
+                Num(h),
+                Num(start_time_s),
+                Num(steps)
+            ))),
+            Err(steps::GridError::BelowResolution) => Err(settings(format!(
+                "--step {}: expected a step above the time resolution at t = {} s (t + step == t there)",
+                Num(h),
+                Num(grid.last_s)
+            ))),
+            Err(steps::GridError::NotWhole { .. }) => Err(settings(format!(
+                "--stop-time {}: not a whole number of --step {} s after the start time {} s \
                  (partial last steps are not taken); the nearest are {} and {}",
-                self.stop_time_s,
-                start_time_s + (span / h).floor() * h,
-                start_time_s + (span / h).ceil() * h
-            )));
+                Num(stop),
+                Num(h),
+                Num(start_time_s),
+                Num(start_time_s + (span / h).floor() * h),
+                Num(start_time_s + (span / h).ceil() * h)
+            ))),
         }
-        // `n` is a non-negative whole number well below 2^53.
-        #[allow(clippy::cast_possible_truncation, clippy::cast_sign_loss)]
-        Ok(n as u64)
     }
 }
 
@@ -187,7 +234,10 @@ pub fn start_time(md: &ModelDescription) -> f64 {
 /// Runs the FMU at `fmu_path` with `settings`, writing the output CSV;
 /// `warn(t, line)` receives each message the FMU logged (warnings) with
 /// the communication point it was logged at. If a call fails mid-run, the
-/// rows written so far are kept and [`SimulateError::Run`] says where.
+/// rows written so far are kept and [`SimulateError::Run`] says where; an
+/// FMU that ends the simulation early ([`StepOutcome::Terminated`]) ends
+/// the run normally, its last row at the time it reached
+/// ([`Summary::terminated_at_s`]).
 pub fn simulate(
     fmu_path: &Path,
     settings: &Settings,
@@ -197,20 +247,37 @@ pub fn simulate(
     let md = fmu.model_description();
     let t0 = start_time(md);
     let steps = settings.validate(t0)?;
+    let interpolation = settings.input_interpolation;
     let inputs = match &settings.input {
-        Some(path) => Some(InputTable::from_csv(path, md)?),
+        Some(path) => Some(InputTable::from_csv(path, md, interpolation)?),
         None => None,
     };
     if let Some(first) = inputs.as_ref().and_then(|i| i.times.first()) {
-        if *first > t0 + TIME_SLACK * t0.abs().max(1.0) {
+        if interpolation == Interpolation::Hold && *first > t0 + TIME_SLACK * t0.abs().max(1.0) {
             return Err(SimulateError::Input {
                 path: settings.input.clone().unwrap_or_default(),
                 message: format!(
-                    "the first row is at {first} s, after the start time {t0} s: no input is defined at the start"
+                    "the first row is at {} s, after the start time {} s: no input is defined at the start",
+                    Num(*first),
+                    Num(t0)
                 ),
             });
         }
     }
+    // Input events get communication points of their own, as in fmpy,
+    // when the FMU can vary its step.
+    let events = match &inputs {
+        Some(table)
+            if interpolation == Interpolation::Linear
+                && md
+                    .co_simulation
+                    .as_ref()
+                    .is_some_and(|cs| cs.can_handle_variable_communication_step_size) =>
+        {
+            Some(table)
+        }
+        _ => None,
+    };
     let starts = settings
         .start_values
         .iter()
@@ -231,7 +298,7 @@ pub fn simulate(
         }
         instance.enter_initialization_mode()?;
         if let Some(inputs) = &inputs {
-            inputs.apply(&mut instance, t0)?;
+            inputs.apply(&mut instance, t0, false)?;
         }
         instance.exit_initialization_mode()
     })();
@@ -252,7 +319,7 @@ pub fn simulate(
         .write_record(outputs.header())
         .map_err(|e| output_error(io::Error::other(e)))?;
 
-    // Communication points from the integer counter: t_k = t_0 + k·H.
+    // Regular communication points from the integer counter: t_k = t_0 + k·H.
     let point = |k: u64| t0 + k as f64 * settings.step_s;
     let mut rows = 0;
     let mut failure = None;
@@ -270,22 +337,42 @@ pub fn simulate(
     if let Err(e) = record(&mut instance, t0, &mut rows) {
         failure = Some((t0, e));
     }
-    for k in 0..steps {
-        if failure.is_some() {
-            break;
-        }
-        let (t, t_next) = (point(k), point(k + 1));
-        let step = (|| -> Result<(), FmiError> {
+    let (mut k, mut t, mut calls) = (0, t0, 0);
+    let mut terminated_at_s = None;
+    while k < steps && failure.is_none() && terminated_at_s.is_none() {
+        let regular = point(k + 1);
+        let next = match events.and_then(|table| table.next_event(t)) {
+            Some(event) if regular > event && !interpolate::isclose(regular, event) => event,
+            _ => regular,
+        };
+        let step = (|| -> Result<StepOutcome, FmiError> {
             if let Some(inputs) = &inputs {
-                inputs.apply(&mut instance, t)?;
+                inputs.apply(&mut instance, t, true)?;
             }
-            instance.do_step(t, t_next - t)
+            instance.do_step(t, next - t)
         })();
         flush(&mut instance, t);
-        match step.and_then(|()| record(&mut instance, t_next, &mut rows)) {
-            Ok(()) => flush(&mut instance, t_next),
-            Err(e) => failure = Some((t, e)),
+        calls += 1;
+        let reached = match step {
+            Ok(StepOutcome::Completed) => next,
+            Ok(StepOutcome::Terminated { time_s }) => {
+                terminated_at_s = Some(time_s);
+                time_s
+            }
+            Err(e) => {
+                failure = Some((t, e));
+                break;
+            }
+        };
+        if let Err(e) = record(&mut instance, reached, &mut rows) {
+            failure = Some((reached, e));
+            break;
         }
+        flush(&mut instance, reached);
+        if interpolate::isclose(reached, regular) {
+            k += 1;
+        }
+        t = reached;
     }
     if let Some(e) = write_error {
         return Err(SimulateError::Output {
@@ -307,10 +394,11 @@ pub fn simulate(
         });
     }
     instance.terminate()?;
-    flush(&mut instance, point(steps));
+    flush(&mut instance, t);
     Ok(Summary {
         start_time_s: t0,
-        steps,
+        steps: calls,
+        terminated_at_s,
         rows,
         outputs: outputs.names,
         out: out.clone(),

@@ -45,6 +45,17 @@ pub fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }
 
+/// Panics if `message` holds a number of 20 digits or more (numbers in
+/// messages are in their shortest form: `1e308`, not 309 digits).
+pub fn assert_short_numbers(message: &str) {
+    let longest = message
+        .split(|c: char| !c.is_ascii_digit())
+        .map(str::len)
+        .max()
+        .unwrap_or(0);
+    assert!(longest < 20, "a {longest}-digit number: {message}");
+}
+
 /// The repository's scenario `relative` (e.g. `scenarios/paper/dmpc-10h.json`)
 /// with its network path made absolute and `edit` applied, written into
 /// `dir` as `scenario.json`.

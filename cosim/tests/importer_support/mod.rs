@@ -121,3 +121,33 @@ pub fn toy_fmu(dir: &Path, default_experiment: &str) -> PathBuf {
     );
     fmu
 }
+
+/// The C source and modelDescription of the signals FMU (see
+/// `signals.c`); the modelDescription's `@VARIABLE_STEP@` stands for
+/// canHandleVariableCommunicationStepSize.
+pub const SIGNALS_C: &str = include_str!("signals.c");
+const SIGNALS_XML: &str = include_str!("signals.xml");
+
+/// Builds the signals FMU in `dir` (its library compiled from
+/// `signals.c`), able to vary its communication step if `variable_step`.
+pub fn signals_fmu(dir: &Path, variable_step: bool) -> PathBuf {
+    let library = dir.join("build/signals.so");
+    compile_c(SIGNALS_C, &library);
+    let fmu = dir.join(if variable_step {
+        "signals.fmu"
+    } else {
+        "signals-fixed-step.fmu"
+    });
+    let xml = SIGNALS_XML.replace("@VARIABLE_STEP@", &variable_step.to_string());
+    zip_fmu(
+        &fmu,
+        &[
+            ("modelDescription.xml", xml.into_bytes()),
+            (
+                "binaries/linux64/signals.so",
+                fs::read(&library).expect("the compiled library"),
+            ),
+        ],
+    );
+    fmu
+}

@@ -13,7 +13,10 @@
  * (this FMU's numbering), INNER_SETPOINT / INNER_REACTIVE (the plant's,
  * read from the plant FMU's modelDescription), OUTER_GUID and PLANT_GUID
  * (string literals), PLANT_LIBRARY (the plant library's file name in
- * resources/).
+ * resources/). With TERMINATE_AT_S defined as well, the wrapper ends the
+ * simulation as the Reference FMU Stair does: the step that reaches that
+ * time is taken, then fmi2DoStep returns fmi2Discard, fmi2GetBooleanStatus
+ * reports fmi2Terminated and fmi2GetRealStatus fmi2LastSuccessfulTime.
  */
 #define _POSIX_C_SOURCE 200809L
 #include <dlfcn.h>
@@ -53,6 +56,8 @@ typedef struct {
     fmi2Component inner;
     callbacks_t cb;
     char name[64];
+    int terminated;
+    double time;
 } wrapper_t;
 
 #define FAIL(cb, name, ...) (cb)->logger((cb)->env, name, ERROR, "logStatusError", __VA_ARGS__)
@@ -205,8 +210,43 @@ fmi2Status fmi2SetBoolean(fmi2Component c, const fmi2ValueReference *vr, size_t 
 fmi2Status fmi2SetString(fmi2Component c, const fmi2ValueReference *vr, size_t n,
                          const char *const *v)
 { return plant.set_string(INNER(c), vr, n, v); }
+#ifndef TERMINATE_AT_S
 fmi2Status fmi2DoStep(fmi2Component c, double t, double h, int no_prior_state)
 { return plant.do_step(INNER(c), t, h, no_prior_state); }
+#else
+enum { DISCARD = 2, LAST_SUCCESSFUL_TIME = 2, TERMINATED = 3 };
+fmi2Status fmi2DoStep(fmi2Component c, double t, double h, int no_prior_state)
+{
+    wrapper_t *w = c;
+    fmi2Status status;
+    if (w->terminated) {
+        FAIL(&w->cb, w->name, "fmi2DoStep: the simulation ended at t = %g s", w->time);
+        return ERROR;
+    }
+    status = plant.do_step(w->inner, t, h, no_prior_state);
+    if (status > 1)
+        return status;
+    w->time = t + h;
+    if (w->time >= TERMINATE_AT_S) {
+        w->terminated = 1;
+        w->cb.logger(w->cb.env, w->name, OK, "logEvents", "the simulation ends at t = %g s", w->time);
+        return DISCARD;
+    }
+    return status;
+}
+fmi2Status fmi2GetBooleanStatus(fmi2Component c, int kind, int *value)
+{
+    if (kind != TERMINATED) return DISCARD;
+    *value = ((wrapper_t *)c)->terminated;
+    return OK;
+}
+fmi2Status fmi2GetRealStatus(fmi2Component c, int kind, double *value)
+{
+    if (kind != LAST_SUCCESSFUL_TIME) return DISCARD;
+    *value = ((wrapper_t *)c)->time;
+    return OK;
+}
+#endif
 
 /* HP.mode in this FMU's numbering -> the plant's; -1 for an undeclared value. */
 static int to_plant(int value)
