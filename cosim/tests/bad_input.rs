@@ -171,6 +171,46 @@ fn a_profile_csv_beyond_its_cap_is_refused() {
 }
 
 #[test]
+fn an_empty_profile_csv_says_so_not_an_empty_list_of_columns() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let empty = tmp.path().join("ambient.csv");
+    fs::write(&empty, "").expect("write");
+    let path = csv_ambient(tmp.path(), &empty);
+    let stderr = refused(
+        &path,
+        &[],
+        &["the file is empty: expected a header line naming the columns `time` and `T_amb_c`"],
+    );
+    assert!(!stderr.contains("expected one of"), "{stderr}");
+}
+
+#[test]
+fn an_oversized_network_says_why_once() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let network = tmp.path().join("network.json");
+    sparse(&network, 64 * models::file::MIB + 1);
+    let fmu = tmp.path().join("plant.fmu");
+    let output = run_limited(
+        &[
+            "fmu",
+            "--network",
+            network.to_str().expect("UTF-8"),
+            "--out",
+            fmu.to_str().expect("UTF-8"),
+        ],
+        &Limits::default(),
+    );
+    let stderr = text(&output.stderr);
+    assert!(!output.status.success(), "{stderr}");
+    let why = "67108865 bytes, more than the 64 MiB allowed for this file";
+    assert!(
+        stderr.contains(&format!("cannot read {}: {why}", network.display())),
+        "{stderr}"
+    );
+    assert_eq!(stderr.matches(why).count(), 1, "said once: {stderr}");
+}
+
+#[test]
 fn a_scenario_that_is_a_device_is_refused() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let out = tmp.path().join("out");

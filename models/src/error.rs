@@ -5,8 +5,9 @@ use std::path::Path;
 /// What can go wrong when loading a network or driving the plant model.
 #[derive(Debug, thiserror::Error)]
 pub enum ModelError {
-    /// A file could not be read.
-    #[error("cannot read {path}: {source}")]
+    /// A file could not be read (the reason is the source, said once by
+    /// whoever prints the chain).
+    #[error("cannot read {path}")]
     Io {
         /// The file.
         path: String,

@@ -133,6 +133,11 @@ fn read_series(
         .headers()
         .map_err(|e| format!("{shown}: {e}"))?
         .clone();
+    if headers.iter().all(|h| h.trim().is_empty()) {
+        return Err(format!(
+            "{shown}: the file is empty: expected a header line naming the columns `{time_column}` and `{value_column}`"
+        ));
+    }
     let column = |name: &str| {
         headers
             .iter()
