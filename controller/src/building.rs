@@ -14,10 +14,10 @@
 
 use models::hydraulics::max_user_flow_kg_s;
 use models::thermal::Inflow;
-use models::{Building, BuildingCoefficients, BuildingFlows, SegmentTemps, Water};
+use models::{limits, Building, BuildingCoefficients, BuildingFlows, SegmentTemps, Water};
 use serde::{Deserialize, Serialize};
 
-use crate::error::{all_finite, at_least, positive, ControllerError};
+use crate::error::{all_finite, at_least, in_range, positive, ControllerError};
 use crate::nmpc::{Discretization, Dynamics, Horizon, Sqp, SqpResult, SqpSettings, Termination};
 
 /// Tuning of the DecMPC building problem (paper Table IV).
@@ -155,7 +155,25 @@ pub struct BuildingSolution {
 }
 
 impl BuildingInstance {
+    /// Checks the instance's data by the rules of a network file: the
+    /// water and the building against their plausible ranges
+    /// (`models::limits`, through [`Water::validate`] and
+    /// [`Building::validate`]: fields named `water.…` and `building.…`),
+    /// the measured and supply temperatures against the plant's states'
+    /// range, the ambient and set-point temperatures against theirs, and
+    /// T_s positive. (The tuning and the lengths are checked when solving.)
+    pub fn validate(&self) -> Result<(), ControllerError> {
+        self.water.validate("water")?;
+        self.building.validate("building")?;
+        positive("sample_time_s", self.sample_time_s)?;
+        in_range("measured_k", &self.measured_k, limits::STATE_TEMP_K)?;
+        in_range("supply_temp_k", &[self.supply_temp_k], limits::STATE_TEMP_K)?;
+        in_range("ambient_k", &self.ambient_k, limits::AMBIENT_TEMP_K)?;
+        in_range("setpoint_k", &self.setpoint_k, limits::SETPOINT_TEMP_K)
+    }
+
     fn model_and_horizon(&self) -> Result<(BuildingModel, Horizon, f64), ControllerError> {
+        self.validate()?;
         self.tuning.validate().map_err(|e| e.within("tuning"))?;
         let k = self.tuning.horizon_steps;
         if self.ambient_k.len() != k + 1 {
@@ -172,11 +190,6 @@ impl BuildingInstance {
                 k,
             ));
         }
-        all_finite("measured_k", &self.measured_k)?;
-        all_finite("ambient_k", &self.ambient_k)?;
-        all_finite("setpoint_k", &self.setpoint_k)?;
-        all_finite("supply_temp_k", &[self.supply_temp_k])?;
-        positive("sample_time_s", self.sample_time_s)?;
         let coefficients = BuildingCoefficients::new(&self.water, &self.building);
         let max_flow = max_user_flow_kg_s(&self.water, &self.building);
         let model = BuildingModel {

@@ -178,6 +178,28 @@ pub(crate) fn positive(field: &str, value: f64) -> Result<(), ControllerError> {
     }
 }
 
+/// Checks that every value of `values` lies in `range` (a
+/// `models::limits` range); names the first that does not, as `field` for a
+/// single value and `field[i]` otherwise.
+pub(crate) fn in_range(
+    field: &str,
+    values: &[f64],
+    range: models::limits::Range,
+) -> Result<(), ControllerError> {
+    match values.iter().position(|&v| !range.contains(v)) {
+        None => Ok(()),
+        Some(i) => Err(ControllerError::invalid(
+            if values.len() == 1 {
+                field.to_owned()
+            } else {
+                format!("{field}[{i}]")
+            },
+            models::Num(values[i]),
+            range.expected(),
+        )),
+    }
+}
+
 /// Checks that every value of `values` is finite; names the first that is
 /// not as `field[i]`.
 pub(crate) fn all_finite(field: &str, values: &[f64]) -> Result<(), ControllerError> {

@@ -68,8 +68,10 @@ pub struct SolveReport {
 /// a few kB per problem).
 pub const MAX_INSTANCE_FILE_BYTES: u64 = 16 * models::file::MIB;
 
-/// Reads (a regular file of at most [`MAX_INSTANCE_FILE_BYTES`]), solves
-/// and reports the instance in `path`.
+/// Reads (a regular file of at most [`MAX_INSTANCE_FILE_BYTES`]), checks
+/// (a building instance by [`BuildingInstance::validate`], a CMPC
+/// instance's network as a network file), solves and reports the instance
+/// in `path`.
 pub fn solve_instance(path: &Path) -> Result<SolveReport, SolveError> {
     let text =
         models::file::read_bounded_text(path, MAX_INSTANCE_FILE_BYTES).map_err(|source| {
@@ -86,6 +88,14 @@ pub fn solve_instance(path: &Path) -> Result<SolveReport, SolveError> {
     };
     if is_cmpc_instance(&text) {
         let instance: CmpcInstance = serde_json::from_str(&text).map_err(json_error)?;
+        // As a network file is checked.
+        instance
+            .network
+            .validate()
+            .map_err(|e| SolveError::Invalid {
+                path: path.to_owned(),
+                message: format!("network: {e}"),
+            })?;
         return solve_cmpc(path, &instance);
     }
     let instance: BuildingInstance = serde_json::from_str(&text).map_err(json_error)?;

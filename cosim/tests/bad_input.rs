@@ -211,6 +211,88 @@ fn an_oversized_network_says_why_once() {
 }
 
 #[test]
+fn dhn_solve_refuses_implausible_instances_naming_the_file_and_field() {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let fixture = repo().join("controller/tests/instances/decmpc-10h-step-00000-A.json");
+    let recorded = fs::read_to_string(&fixture).expect("a recorded instance");
+    let cases: [(&str, serde_json::Value, &str); 5] = [
+        (
+            "/building/max_differential_pressure_pa",
+            (-40000.0).into(),
+            "building.max_differential_pressure_pa = -40000: expected",
+        ),
+        (
+            "/water/density_kg_m3",
+            (-971.0).into(),
+            "water.density_kg_m3 = -971: expected",
+        ),
+        (
+            "/building/heat_capacity_j_k",
+            (-5e7).into(),
+            "building.heat_capacity_j_k = -5e7: expected a number in [10000, 1e12] J/K",
+        ),
+        (
+            "/measured_k/2",
+            (-10.0).into(),
+            "`measured_k[2]` = -10: expected a number in [100, 600] K",
+        ),
+        (
+            "/supply_temp_k",
+            1e308.into(),
+            "`supply_temp_k` = 1e308: expected",
+        ),
+    ];
+    for (pointer, value, needle) in cases {
+        let mut instance: serde_json::Value = serde_json::from_str(&recorded).expect("JSON");
+        *instance.pointer_mut(pointer).expect(pointer) = value;
+        let path = tmp.path().join("instance.json");
+        fs::write(&path, instance.to_string()).expect("write");
+        let output = run_limited(
+            &["solve", path.to_str().expect("UTF-8")],
+            &Limits::default(),
+        );
+        let stderr = text(&output.stderr);
+        assert_eq!(
+            output.status.code(),
+            Some(1),
+            "{pointer}: no panic: {stderr}"
+        );
+        assert!(
+            stderr.contains(&format!("{}: ", path.display())) && stderr.contains(needle),
+            "{pointer}: {needle:?} not in {stderr}"
+        );
+    }
+
+    // A CMPC instance's network is checked as a network file.
+    let network_text =
+        fs::read_to_string(repo().join("scenarios/networks/paper-3.json")).expect("network");
+    let mut network: serde_json::Value = serde_json::from_str(&network_text).expect("JSON");
+    network["water"]["density_kg_m3"] = (-971.0).into();
+    let cmpc = serde_json::json!({
+        "network": network,
+        "sample_time_s": 900.0,
+        "tuning": {},
+        "locals": [],
+        "start": [],
+    });
+    let path = tmp.path().join("cmpc.json");
+    fs::write(&path, cmpc.to_string()).expect("write");
+    let output = run_limited(
+        &["solve", path.to_str().expect("UTF-8")],
+        &Limits::default(),
+    );
+    let stderr = text(&output.stderr);
+    assert_eq!(output.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains(&format!(
+            "{}: network: water.density_kg_m3 = -971: expected",
+            path.display()
+        )),
+        "{stderr}"
+    );
+}
+
+#[test]
 fn a_scenario_that_is_a_device_is_refused() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let out = tmp.path().join("out");

@@ -232,18 +232,7 @@ impl Network {
                 "at least one building",
             ));
         }
-        let w = &self.water;
-        check("water.density_kg_m3", w.density_kg_m3, ParamKind::Density)?;
-        check(
-            "water.specific_heat_j_kg_k",
-            w.specific_heat_j_kg_k,
-            ParamKind::SpecificHeat,
-        )?;
-        check(
-            "water.friction_factor",
-            w.friction_factor,
-            ParamKind::FrictionFactor,
-        )?;
+        self.water.validate("water")?;
 
         let p = &self.producer;
         check(
@@ -325,40 +314,74 @@ impl Network {
                     "a name no other building has",
                 ));
             }
-            let pipes = [
-                ("F", &b.pipes.supply),
-                ("S1", &b.pipes.service_supply),
-                ("S2", &b.pipes.exchanger),
-                ("S3", &b.pipes.service_return),
-                ("R", &b.pipes.ret),
-            ];
-            for (key, pipe) in pipes {
-                validate_pipe(&format!("{at}.pipes.{key}"), pipe)?;
-            }
-            for (field, value, kind) in [
-                (
-                    "heat_capacity_j_k",
-                    b.heat_capacity_j_k,
-                    ParamKind::HeatCapacity,
-                ),
-                (
-                    "envelope_area_m2",
-                    b.envelope_area_m2,
-                    ParamKind::EnvelopeArea,
-                ),
-                (
-                    "envelope_coefficient_w_m2_k",
-                    b.envelope_coefficient_w_m2_k,
-                    ParamKind::EnvelopeCoefficient,
-                ),
-                (
-                    "max_differential_pressure_pa",
-                    b.max_differential_pressure_pa,
-                    ParamKind::DifferentialPressure,
-                ),
-            ] {
-                check(&format!("{at}.{field}"), value, kind)?;
-            }
+            b.validate(&at)?;
+        }
+        Ok(())
+    }
+}
+
+impl Water {
+    /// Checks every field against its plausible range
+    /// ([`ParamKind::range`]); errors name the field as `<at>.<field>`
+    /// (`at`: where the water sits, e.g. `water`).
+    pub fn validate(&self, at: &str) -> Result<(), ModelError> {
+        check(
+            &format!("{at}.density_kg_m3"),
+            self.density_kg_m3,
+            ParamKind::Density,
+        )?;
+        check(
+            &format!("{at}.specific_heat_j_kg_k"),
+            self.specific_heat_j_kg_k,
+            ParamKind::SpecificHeat,
+        )?;
+        check(
+            &format!("{at}.friction_factor"),
+            self.friction_factor,
+            ParamKind::FrictionFactor,
+        )
+    }
+}
+
+impl Building {
+    /// Checks its pipes and thermal data against their plausible ranges
+    /// ([`ParamKind::range`]; the name is the network's to check); errors
+    /// name the field as `<at>.<field>` (`at`: e.g. `buildings[2]`).
+    pub fn validate(&self, at: &str) -> Result<(), ModelError> {
+        let b = self;
+        let pipes = [
+            ("F", &b.pipes.supply),
+            ("S1", &b.pipes.service_supply),
+            ("S2", &b.pipes.exchanger),
+            ("S3", &b.pipes.service_return),
+            ("R", &b.pipes.ret),
+        ];
+        for (key, pipe) in pipes {
+            validate_pipe(&format!("{at}.pipes.{key}"), pipe)?;
+        }
+        for (field, value, kind) in [
+            (
+                "heat_capacity_j_k",
+                b.heat_capacity_j_k,
+                ParamKind::HeatCapacity,
+            ),
+            (
+                "envelope_area_m2",
+                b.envelope_area_m2,
+                ParamKind::EnvelopeArea,
+            ),
+            (
+                "envelope_coefficient_w_m2_k",
+                b.envelope_coefficient_w_m2_k,
+                ParamKind::EnvelopeCoefficient,
+            ),
+            (
+                "max_differential_pressure_pa",
+                b.max_differential_pressure_pa,
+                ParamKind::DifferentialPressure,
+            ),
+        ] {
+            check(&format!("{at}.{field}"), value, kind)?;
         }
         Ok(())
     }
