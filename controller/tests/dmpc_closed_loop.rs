@@ -1,10 +1,13 @@
 //! DMPC in closed loop with the plant model (no FMU): the paper's
 //! scarcity scenario (SPEC §5.3) at the physics level, and the CMPC oracle
-//! on its recorded steps (SPEC §3.4).
+//! on its recorded steps (SPEC §3.4), under both coordination methods (the
+//! paper's ADMM and ALADIN, SPEC §6.3).
 
 use std::sync::OnceLock;
 
-use controller::dmpc::{AdmmTermination, Snapshot};
+use controller::dmpc::{
+    AdmmSettings, AladinSettings, Coordination, CoordinationTermination, Snapshot,
+};
 use controller::{CentralizedProblem, Controller, Dmpc, DmpcTuning, Measurement, Profile};
 use models::{Inputs, Network, Plant, ProducerMode, Segment, Stepper};
 
@@ -29,7 +32,7 @@ struct Run {
     initial_k: Vec<f64>,
     /// Actual user flows over the first interval [kg/s].
     first_flows: Vec<f64>,
-    /// ADMM iterations and whether the rule was met, per step.
+    /// Coordination rounds and whether the rule was met, per step.
     iterations: Vec<usize>,
     stopped: Vec<bool>,
     fallbacks: usize,
@@ -42,6 +45,7 @@ struct Run {
 }
 
 fn closed_loop(
+    coordination: Coordination,
     ambient: Profile,
     setpoints: Vec<Profile>,
     building_k: [f64; 3],
@@ -61,10 +65,14 @@ fn closed_loop(
         TS,
         ambient.clone(),
         setpoints,
-        DmpcTuning::default(),
+        DmpcTuning {
+            coordination,
+            ..DmpcTuning::default()
+        },
         (C + 50.0, 15.0),
     )
     .expect("controller");
+    let method = coordination.method();
     let names = ctrl.diagnostic_names();
     let col = |n: &str| names.iter().position(|x| x == n).expect("diagnostic");
     let mut stepper = Stepper::new();
@@ -100,9 +108,9 @@ fn closed_loop(
         let d = ctrl.decide(&m).expect("decision");
         assert!(d.diagnostics.iter().all(|v| v.is_finite()), "{d:?}");
         run.iterations
-            .push(d.diagnostics[col("admm.iterations")] as usize);
+            .push(d.diagnostics[col(&format!("{method}.{}", rounds_name(method)))] as usize);
         run.stopped
-            .push(d.diagnostics[col("admm.converged")] == 1.0);
+            .push(d.diagnostics[col(&format!("{method}.converged"))] == 1.0);
         run.fallbacks += d.diagnostics[col("fallback")] as usize;
         run.sqp_iterations += ["A", "B", "C"]
             .iter()
@@ -110,7 +118,7 @@ fn closed_loop(
             .sum::<usize>();
         let report = ctrl.last_report().expect("report");
         assert_eq!(
-            report.termination == AdmmTermination::Converged,
+            report.termination == CoordinationTermination::Converged,
             run.stopped[k]
         );
         run.snapshots
@@ -134,12 +142,37 @@ fn closed_loop(
     run
 }
 
-/// The 10 h scarcity run of SPEC §5.3, shared by the tests below.
-fn scarcity() -> &'static Run {
-    static RUN: OnceLock<Run> = OnceLock::new();
-    RUN.get_or_init(|| {
+/// The diagnostic counting a method's rounds.
+fn rounds_name(method: &str) -> &'static str {
+    if method == "admm" {
+        "iterations"
+    } else {
+        "rounds"
+    }
+}
+
+/// The two methods.
+fn admm() -> Coordination {
+    Coordination::Admm(AdmmSettings::default())
+}
+fn aladin() -> Coordination {
+    Coordination::Aladin(AladinSettings::default())
+}
+
+/// The 10 h scarcity run of SPEC §5.3 under `coordination`, shared by the
+/// tests below (one run per method).
+fn scarcity(coordination: Coordination) -> &'static Run {
+    static ADMM: OnceLock<Run> = OnceLock::new();
+    static ALADIN: OnceLock<Run> = OnceLock::new();
+    let cell = if coordination.method() == "admm" {
+        &ADMM
+    } else {
+        &ALADIN
+    };
+    cell.get_or_init(|| {
         let started = std::time::Instant::now();
         let run = closed_loop(
+            coordination,
             Profile::constant(C - 5.0),
             vec![Profile::constant(C + 18.0); 3],
             [C + 15.0, C + 16.0, C + 17.0],
@@ -151,8 +184,17 @@ fn scarcity() -> &'static Run {
 }
 
 #[test]
-fn dmpc_shares_the_flow_and_no_building_starves() {
-    let run = scarcity();
+fn dmpc_shares_the_flow_and_no_building_starves_under_admm() {
+    shares_the_flow_and_no_building_starves(admm());
+}
+
+#[test]
+fn dmpc_shares_the_flow_and_no_building_starves_under_aladin() {
+    shares_the_flow_and_no_building_starves(aladin());
+}
+
+fn shares_the_flow_and_no_building_starves(coordination: Coordination) {
+    let run = scarcity(coordination);
     eprintln!("first flows {:?}", run.first_flows);
     eprintln!("iterations {:?}", run.iterations);
     let solves = 3 * run.iterations.iter().sum::<usize>();
@@ -193,14 +235,26 @@ fn dmpc_shares_the_flow_and_no_building_starves() {
         worst <= 0.6,
         "largest fall below an initial temperature {worst} K"
     );
-    assert!(stopped >= 0.9, "ADMM stopped before i_max on {stopped}");
+    assert!(
+        stopped >= 0.9,
+        "the rule held before the limit on {stopped}"
+    );
     assert!(mean <= 15.0, "mean iterations {mean}");
     assert_eq!(run.fallbacks, 0);
 }
 
 #[test]
-fn cmpc_from_the_converged_dmpc_plan_finds_at_most_one_percent_cheaper() {
-    let run = scarcity();
+fn cmpc_from_the_admm_plan_finds_at_most_one_percent_cheaper() {
+    cmpc_finds_at_most_one_percent_cheaper(admm());
+}
+
+#[test]
+fn cmpc_from_the_aladin_plan_finds_at_most_one_percent_cheaper() {
+    cmpc_finds_at_most_one_percent_cheaper(aladin());
+}
+
+fn cmpc_finds_at_most_one_percent_cheaper(coordination: Coordination) {
+    let run = scarcity(coordination);
     let oracle =
         CentralizedProblem::new(&paper_network(), TS, DmpcTuning::default()).expect("problem");
     let settings = controller::nmpc::SqpSettings {

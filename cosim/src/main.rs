@@ -79,6 +79,10 @@ enum Command {
         /// for more is refused before anything is written.
         #[arg(long, value_name = "N")]
         max_steps: Option<usize>,
+        /// DMPC: run the buildings' local work of a round on N threads
+        /// (default: the machine's cores); results do not depend on N.
+        #[arg(long, value_name = "N", value_parser = clap::value_parser!(u16).range(1..=1024))]
+        threads: Option<u16>,
     },
     /// Solve one building NMPC problem given as a JSON instance (as written
     /// by `dhn run --dump-instances`) and print the solution, status,
@@ -195,6 +199,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             dump_instances,
             cmpc_gap,
             max_steps,
+            threads,
         } => {
             if scenario.as_os_str() == cosim::DEFAULT_SCENARIO && !scenario.is_file() {
                 anyhow::bail!(
@@ -211,6 +216,7 @@ fn run(cli: Cli) -> anyhow::Result<()> {
                 dump_instances,
                 cmpc_gap,
                 max_steps,
+                threads: threads.map(usize::from),
             };
             cosim::interrupt::install()
                 .context("cannot install the handlers of SIGINT and SIGTERM")?;

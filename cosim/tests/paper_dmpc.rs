@@ -4,6 +4,7 @@
 
 use std::fs;
 
+use controller::dmpc::Coordination;
 use cosim::scenario::ControllerConfig;
 use cosim::Scenario;
 
@@ -40,7 +41,10 @@ fn cmpc_and_tuning_fields_load() {
     let path = scenario_copy(tmp.path(), "scenarios/paper/dmpc-10h.json", |s| {
         s["controller"] = serde_json::json!({
             "kind": "cmpc",
-            "tuning": { "horizon_steps": 6, "admm": { "max_iterations": 40 } }
+            "tuning": {
+                "horizon_steps": 6,
+                "coordination": { "kind": "admm", "max_iterations": 40 }
+            }
         });
     });
     let scenario = Scenario::load(&path).expect("valid");
@@ -48,8 +52,11 @@ fn cmpc_and_tuning_fields_load() {
         panic!("not CMPC: {:?}", scenario.controller);
     };
     assert_eq!(tuning.horizon_steps, 6);
-    assert_eq!(tuning.admm.max_iterations, 40);
-    assert_eq!(tuning.admm.penalty_temp, 1.5e3);
+    let Coordination::Admm(admm) = tuning.coordination else {
+        panic!("not ADMM: {:?}", tuning.coordination);
+    };
+    assert_eq!(admm.max_iterations, 40);
+    assert_eq!(admm.penalty_temp, 1.5e3);
 }
 
 #[test]
@@ -72,21 +79,23 @@ fn dmpc_and_cmpc_need_the_producer_in_setpoint_mode() {
 fn tuning_errors_name_the_field() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let path = scenario_copy(tmp.path(), "scenarios/paper/dmpc-10h.json", |s| {
-        s["controller"]["tuning"] = serde_json::json!({ "admm": { "max_iteration": 40 } });
+        s["controller"]["tuning"] =
+            serde_json::json!({ "coordination": { "kind": "admm", "max_iteration": 40 } });
     });
     let message = load_error(&path);
     assert!(
-        message.contains("controller.tuning.admm"),
+        message.contains("controller.tuning.coordination"),
         "unknown field: {message}"
     );
     assert!(message.contains("max_iteration"), "{message}");
 
     let path = scenario_copy(tmp.path(), "scenarios/paper/dmpc-10h.json", |s| {
-        s["controller"]["tuning"] = serde_json::json!({ "admm": { "penalty_flow": -1 } });
+        s["controller"]["tuning"] =
+            serde_json::json!({ "coordination": { "kind": "admm", "penalty_flow": -1 } });
     });
     let message = load_error(&path);
     assert!(
-        message.contains("`controller.tuning.admm.penalty_flow` = -1"),
+        message.contains("`controller.tuning.coordination.penalty_flow` = -1"),
         "{message}"
     );
 
@@ -173,8 +182,16 @@ fn a_short_dmpc_run_writes_every_admm_iteration_and_the_convergence_plot() {
     let summary: serde_json::Value =
         serde_json::from_str(&fs::read_to_string(out.join("summary.json")).expect("summary"))
             .expect("json");
-    assert_eq!(summary["admm"]["steps"], 8, "{summary}");
-    assert!(summary["admm"]["mean_iterations"].is_number(), "{summary}");
+    assert_eq!(summary["coordination"]["method"], "admm", "{summary}");
+    assert_eq!(summary["coordination"]["steps"], 8, "{summary}");
+    assert!(
+        summary["coordination"]["mean_rounds"].is_number(),
+        "{summary}"
+    );
+    // The generic log: as many rounds per step as ADMM's own.
+    let generic = fs::read_to_string(out.join("coordination.csv")).expect("coordination.csv");
+    assert_eq!(generic.lines().count(), history.len() + 1, "{generic}");
+    assert!(generic.starts_with("time,round,"), "{generic}");
 }
 
 #[test]

@@ -10,11 +10,14 @@
 //! producer: it hands each building its own measurement and applies the
 //! first moves.
 
-mod admm;
+mod coordination;
 mod subproblem;
 mod tuning;
 
-pub use admm::{Admm, AdmmReport, AdmmTermination, IterationRecord};
+pub use coordination::{
+    Admm, AdmmReport, AdmmTermination, Aladin, AladinSettings, Coordination, CoordinationReport,
+    CoordinationTermination, Coordinator, IterationRecord, SubproblemWork,
+};
 pub use subproblem::{
     Agent, AgentSolve, Class, Coupling, LocalData, Message, Penalties, Role, Side,
 };
@@ -144,10 +147,11 @@ pub struct Dmpc {
     setpoints_k: Vec<Profile>,
     tuning: DmpcTuning,
     agents: Vec<Agent>,
-    admm: Admm,
+    coordinator: Box<dyn Coordinator>,
+    threads: usize,
     producer_applied: (f64, f64),
     started: bool,
-    last_report: Option<AdmmReport>,
+    last_report: Option<CoordinationReport>,
     last_snapshot: Option<Snapshot>,
 }
 
@@ -176,7 +180,8 @@ impl Dmpc {
             .map(|i| Agent::new(BuildingProblem::new(&network, i, sample_time_s, tuning)))
             .collect();
         Ok(Dmpc {
-            admm: Admm::new(tuning.admm, n - 1, tuning.horizon_steps),
+            coordinator: tuning.coordination.build(n - 1, tuning.horizon_steps),
+            threads: 1,
             network,
             sample_time_s,
             ambient_k,
@@ -190,10 +195,16 @@ impl Dmpc {
         })
     }
 
-    /// The ADMM report of the last decision (the per-iteration history is
-    /// what `admm.csv` holds).
-    pub fn last_report(&self) -> Option<&AdmmReport> {
+    /// The coordination report of the last decision (its per-round log is
+    /// what `coordination.csv`, and for ADMM `admm.csv`, hold).
+    pub fn last_report(&self) -> Option<&CoordinationReport> {
         self.last_report.as_ref()
+    }
+
+    /// Lets the agents' local solves of a round run on up to `threads`
+    /// threads (the results do not depend on it).
+    pub fn set_threads(&mut self, threads: usize) {
+        self.threads = threads.max(1);
     }
 
     /// The local data and plans of the last decision (for the CMPC oracle).
@@ -206,23 +217,21 @@ impl Dmpc {
         &self.tuning
     }
 
-    /// One more ADMM iteration (a Gauss–Seidel sweep and the multiplier
-    /// update) on the last decision's problem, from its plans, multipliers
-    /// and penalties, which it updates (for benchmarks and studies; the
-    /// decision already made is unchanged).
-    pub fn extra_admm_iteration(&mut self) -> Result<AdmmReport, ControllerError> {
+    /// One more coordination round on the last decision's problem, from its
+    /// plans and multipliers, which it updates (for benchmarks and studies;
+    /// the decision already made is unchanged).
+    pub fn extra_round(&mut self) -> Result<CoordinationReport, ControllerError> {
         let snapshot = self
             .last_snapshot
             .as_ref()
             .ok_or(ControllerError::NoDecision)?;
-        Ok(self
-            .admm
-            .run_limited(&mut self.agents, &snapshot.locals, &self.tuning.sqp, 1))
-    }
-
-    /// The current ADMM penalties (carried across time steps).
-    pub fn penalties(&self) -> Penalties {
-        self.admm.penalties()
+        Ok(self.coordinator.coordinate(
+            &mut self.agents,
+            &snapshot.locals,
+            &self.tuning.sqp,
+            Some(1),
+            self.threads,
+        ))
     }
 }
 
@@ -232,20 +241,8 @@ impl Controller for Dmpc {
     }
 
     fn diagnostic_names(&self) -> Vec<String> {
-        let mut names: Vec<String> = [
-            "admm.iterations",
-            "admm.converged",
-            "admm.r_T",
-            "admm.r_m",
-            "admm.s_T",
-            "admm.s_m",
-            "admm.delta_T",
-            "admm.delta_m",
-            "fallback",
-            "plan_cost",
-        ]
-        .map(str::to_owned)
-        .to_vec();
+        let mut names = self.coordinator.diagnostic_names();
+        names.extend(["fallback", "plan_cost"].map(str::to_owned));
         for b in &self.network.buildings {
             names.push(format!("{}.status", b.name));
             names.push(format!("{}.sqp_iterations", b.name));
@@ -269,7 +266,7 @@ impl Controller for Dmpc {
         }
         // The warm start, and what stands in if this step fails.
         let previous: Vec<Vec<f64>> = if self.started {
-            self.admm.shift();
+            self.coordinator.shift();
             self.agents
                 .iter()
                 .map(|a| a.problem.shifted(&a.plan))
@@ -286,8 +283,14 @@ impl Controller for Dmpc {
         for (agent, plan) in self.agents.iter_mut().zip(&previous) {
             agent.plan = plan.clone();
         }
-        let report = self.admm.run(&mut self.agents, &locals, &self.tuning.sqp);
-        let failed = report.subproblems.iter().any(|t| !t.is_usable());
+        let report = self.coordinator.coordinate(
+            &mut self.agents,
+            &locals,
+            &self.tuning.sqp,
+            None,
+            self.threads,
+        );
+        let failed = report.work.subproblems.iter().any(|t| !t.is_usable());
         if failed {
             for (agent, plan) in self.agents.iter_mut().zip(&previous) {
                 agent.plan = plan.clone();
@@ -304,34 +307,23 @@ impl Controller for Dmpc {
             .zip(&locals)
             .map(|(a, l)| a.problem.base(l).1.cost(&a.plan))
             .sum();
-        let last = report.last().copied();
-        let pick = |f: fn(&IterationRecord) -> f64| last.as_ref().map_or(f64::NAN, f);
-        let mut diagnostics = vec![
-            report.iterations() as f64,
-            if report.termination == AdmmTermination::Converged {
-                1.0
-            } else {
-                0.0
-            },
-            pick(|r| r.primal_temp_k),
-            pick(|r| r.primal_flow_kg_s),
-            pick(|r| r.dual_temp),
-            pick(|r| r.dual_flow),
-            pick(|r| r.penalty_temp),
-            pick(|r| r.penalty_flow),
-            if failed { 1.0 } else { 0.0 },
-            plan_cost,
-        ];
-        for (t, it) in report.subproblems.iter().zip(&report.sqp_iterations) {
+        let mut diagnostics = self.coordinator.diagnostics(&report);
+        diagnostics.extend([if failed { 1.0 } else { 0.0 }, plan_cost]);
+        for (t, it) in report
+            .work
+            .subproblems
+            .iter()
+            .zip(&report.work.sqp_iterations)
+        {
             diagnostics.push(termination_code(t));
             diagnostics.push(*it as f64);
         }
         let health = DecisionHealth {
-            solves: report.subproblem_solves,
-            unconverged: report.subproblem_unconverged,
-            failed: report.subproblem_failed,
+            solves: report.work.solves,
+            unconverged: report.work.unconverged,
+            failed: report.work.failed,
             fallbacks: if failed { self.agents.len() } else { 0 },
-            coordination_unconverged: report.termination != AdmmTermination::Converged,
+            coordination_unconverged: !report.converged(),
         };
         self.last_snapshot = Some(Snapshot {
             plans: self.agents.iter().map(|a| a.plan.clone()).collect(),

@@ -3,6 +3,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::coordination::Coordination;
 use crate::building::check_horizon_steps;
 use crate::error::{at_least, positive, ControllerError};
 use crate::nmpc::{Discretization, SqpSettings, MAX_SQP_ITERATIONS};
@@ -306,8 +307,8 @@ pub struct DmpcTuning {
     /// SQP settings of every NLP solve (a DMPC subproblem's iterations per
     /// ADMM iteration are capped by `admm.subproblem_iterations`).
     pub sqp: SqpSettings,
-    /// ADMM settings.
-    pub admm: AdmmSettings,
+    /// How the buildings are coordinated (DMPC; CMPC ignores it).
+    pub coordination: Coordination,
 }
 
 impl Default for DmpcTuning {
@@ -318,7 +319,7 @@ impl Default for DmpcTuning {
             horizon_steps: 4,
             discretization: Discretization::ImplicitEuler,
             sqp: SqpSettings::default(),
-            admm: AdmmSettings::default(),
+            coordination: Coordination::default(),
         }
     }
 }
@@ -348,7 +349,9 @@ impl DmpcTuning {
         }
         check_horizon_steps(self.horizon_steps)?;
         self.sqp.validate().map_err(|e| e.within("sqp"))?;
-        self.admm.validate().map_err(|e| e.within("admm"))
+        self.coordination
+            .validate()
+            .map_err(|e| e.within("coordination"))
     }
 }
 

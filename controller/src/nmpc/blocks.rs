@@ -147,6 +147,8 @@ impl BlockDynamics {
 #[derive(Debug, Clone)]
 pub(crate) struct Reduction {
     pub map: BlockDynamics,
+    /// S = ∂x/∂u (states × inputs).
+    pub s: DMatrix<f64>,
     /// H over the block's states and inputs.
     pub h: DMatrix<f64>,
     /// ∇cost over the block's states and inputs.
@@ -208,10 +210,29 @@ impl Reduction {
         let g_red = t_mat.transpose() * (&h * &t_vec + &g);
         Some(Reduction {
             map,
+            s,
             h,
             g,
             w,
             g_red,
         })
     }
+}
+
+/// A one-block horizon NLP at `z` with dynamics multipliers `y`, reduced
+/// to its inputs: the Lagrangian Hessian W = Tᵀ H T (exact), the cost's
+/// reduced gradient g_r and S = ∂x/∂u. None if the dynamics are singular.
+pub(crate) fn reduce_single(
+    horizon: &Horizon,
+    dynamics: &dyn super::problem::Dynamics,
+    z: &[f64],
+    y: &[f64],
+) -> Option<(DMatrix<f64>, DVector<f64>, DMatrix<f64>)> {
+    let lin = super::linearization::linearize(horizon, dynamics, z, Some(y));
+    let place = Placement::of(horizon, lin.blocks.first()?);
+    let local = local_indices(horizon.variable_count(), std::slice::from_ref(&place));
+    let mut gradient = vec![0.0; horizon.variable_count()];
+    horizon.cost_gradient(z, &mut gradient);
+    let r = Reduction::of(horizon, &lin, 0, &place, &local, &gradient)?;
+    Some((r.w, r.g_red, r.s))
 }

@@ -9,6 +9,8 @@ mod problem;
 mod qp;
 mod sqp;
 
+pub(crate) use blocks::reduce_single;
+pub(crate) use interior::tree::Pivot;
 pub use problem::{Block, Discretization, Dynamics, Horizon, LinearRow};
 pub use qp::QpError;
 pub use sqp::{NlpMethod, QpLayout, Sqp, SqpResult, SqpSettings, Termination, MAX_SQP_ITERATIONS};

@@ -1,11 +1,11 @@
 //! What `dhn run` writes: `results.csv` and `timings.csv` ([`CsvLog`]),
-//! `admm.csv` of a DMPC run ([`admm`]), `summary.json` ([`RunSummary`]),
+//! `coordination.csv` (and `admm.csv`) of a DMPC run ([`coordination`]), `summary.json` ([`RunSummary`]),
 //! the metrics of SPEC §5.4 ([`metrics`]), the controller's health
 //! ([`ControllerHealth`]), the plots ([`plots`]), the progress bar, and the
 //! output folder itself: locked for one run, an earlier run's outputs
 //! cleared ([`folder`]).
 
-pub mod admm;
+pub mod coordination;
 pub mod folder;
 mod health;
 pub mod metrics;
@@ -16,7 +16,7 @@ mod summary;
 
 use std::path::{Path, PathBuf};
 
-pub use admm::{AdmmLog, AdmmStep, AdmmSummary};
+pub use coordination::{CoordinationLog, CoordinationStep, CoordinationSummary};
 pub use folder::{FolderError, OutputFolder};
 pub use health::ControllerHealth;
 pub use metrics::{BuildingMetrics, Metrics};

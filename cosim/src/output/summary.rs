@@ -4,7 +4,7 @@ use std::path::Path;
 
 use serde::Serialize;
 
-use super::{AdmmSummary, ControllerHealth, Metrics, OutputError};
+use super::{ControllerHealth, CoordinationSummary, Metrics, OutputError};
 
 /// How a run ended.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -60,7 +60,7 @@ pub struct RunSummary {
     pub metrics: Metrics,
     /// ADMM iterations and stopping of a DMPC run (absent otherwise).
     #[serde(skip_serializing_if = "Option::is_none")]
-    pub admm: Option<AdmmSummary>,
+    pub coordination: Option<CoordinationSummary>,
     /// The controller's solves, failures and fallbacks over the run.
     pub controller_health: ControllerHealth,
     /// Warnings: first what degraded the controller's decisions (see

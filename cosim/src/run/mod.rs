@@ -10,7 +10,8 @@
 //!
 //! Outputs in the run's directory: `results.csv`, `timings.csv`,
 //! `summary.json` and the plots (see [`crate::output`]); for DMPC also
-//! `admm.csv` and the `admm` convergence plot, read from the concrete
+//! `coordination.csv` and the `coordination` convergence plot (for ADMM
+//! also as `admm.csv` and `admm`), read from the concrete
 //! [`controller::Dmpc`] ([`BuiltController::Dmpc`]) after each decision.
 //! With [`RunOptions::cmpc_gap`], the CMPC oracle (SPEC §3.4) is solved
 //! from every DMPC decision's state and plan, its relative gap written as
@@ -32,11 +33,11 @@ use models::{Num, Segment, StateLayout};
 use crate::fmi::{Causality, FmiError, Fmu, Instance, StepOutcome, VariableType};
 use crate::interrupt;
 use crate::output::metrics::{self, BuildingSeries};
-use crate::output::plots::AdmmPlotData;
+use crate::output::plots::CoordinationPlotData;
 use crate::output::plots::{self, BuildingTrace, PlotData};
 use crate::output::{
-    AdmmLog, AdmmStep, AdmmSummary, ControllerHealth, CsvLog, FolderError, OutputError,
-    OutputFolder, Progress, RunStatus, RunSummary, TimingSummary,
+    ControllerHealth, CoordinationLog, CoordinationStep, CoordinationSummary, CsvLog, FolderError,
+    OutputError, OutputFolder, Progress, RunStatus, RunSummary, TimingSummary,
 };
 use crate::scenario::{BuiltController, Limits, Scenario, ScenarioError, DEFAULT_MAX_STEPS};
 use fmu_pack::PackageError;
@@ -71,6 +72,9 @@ pub struct RunOptions {
     /// The most steps the run may take (`None`: [`DEFAULT_MAX_STEPS`]);
     /// a longer scenario is refused before anything is written.
     pub max_steps: Option<usize>,
+    /// DMPC only: the threads of a round's local work (`None`: the
+    /// machine's cores). The results do not depend on it.
+    pub threads: Option<usize>,
 }
 
 /// The diagnostics [`RunOptions::cmpc_gap`] adds to `results.csv`.
@@ -279,7 +283,12 @@ pub fn run_scenario(
         max_steps: options.max_steps.unwrap_or(DEFAULT_MAX_STEPS),
     };
     let scenario = Scenario::load_with(path, &limits)?;
-    let controller = scenario.build_controller()?;
+    let mut controller = scenario.build_controller()?;
+    if let BuiltController::Dmpc(dmpc) = &mut controller {
+        dmpc.set_threads(options.threads.unwrap_or_else(|| {
+            std::thread::available_parallelism().map_or(1, std::num::NonZeroUsize::get)
+        }));
+    }
     run_with_controller(&scenario, controller, out_dir, options)
 }
 
@@ -311,7 +320,10 @@ pub fn run_with_controller(
     let started = Instant::now();
     let inexact_solves = controller.dmpc().is_some();
     let mut record = Record::new(controller.as_controller().name(), inexact_solves);
-    record.admm_limit = controller.dmpc().map(|d| d.tuning().admm.max_iterations);
+    record.coordination_method = controller.dmpc().map(|d| {
+        let c = &d.tuning().coordination;
+        (c.method(), c.round_limit())
+    });
     let mut progress = Progress::new(scenario.steps, options.quiet);
     let outcome = guard::catching_panics(|| {
         simulate(
@@ -445,10 +457,24 @@ fn simulate(
         ),
         None => None,
     };
-    let mut admm_log = match built.dmpc() {
-        Some(_) => Some(AdmmLog::create(&out_dir.join("admm.csv"))?),
-        None => None,
-    };
+    // The coordination's log, and ADMM's under the paper's name.
+    let mut logs: Vec<CoordinationLog> = Vec::new();
+    if let Some(dmpc) = built.dmpc() {
+        let c = &dmpc.tuning().coordination;
+        let columns = c.columns();
+        logs.push(CoordinationLog::create(
+            &out_dir.join("coordination.csv"),
+            "round",
+            &columns,
+        )?);
+        if c.method() == "admm" {
+            logs.push(CoordinationLog::create(
+                &out_dir.join("admm.csv"),
+                "iteration",
+                &columns,
+            )?);
+        }
+    }
     let controller_name = built.as_controller().name().to_owned();
     let mut diagnostic_names = built.as_controller().diagnostic_names();
     let controller_diagnostics = diagnostic_names.len();
@@ -542,9 +568,11 @@ fn simulate(
             }
         };
         if let Some(dmpc) = built.dmpc() {
-            if let (Some(log), Some(report)) = (admm_log.as_mut(), dmpc.last_report()) {
-                log.write(t, report)?;
-                record.admm.push(AdmmStep::of(t, report));
+            if let Some(report) = dmpc.last_report() {
+                for log in &mut logs {
+                    log.write(t, report)?;
+                }
+                record.coordination.push(CoordinationStep::of(t, report));
             }
             if let Some(oracle) = &oracle {
                 let gap = dmpc

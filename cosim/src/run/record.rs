@@ -15,8 +15,9 @@ pub(super) struct Record {
     pub(super) controller_s: Vec<f64>,
     pub(super) plant_s: Vec<f64>,
     /// DMPC: every decision's ADMM outcome, and i_max.
-    pub(super) admm: Vec<AdmmStep>,
-    pub(super) admm_limit: Option<usize>,
+    pub(super) coordination: Vec<CoordinationStep>,
+    /// The coordination's method and round limit (DMPC runs).
+    pub(super) coordination_method: Option<(&'static str, usize)>,
     pub(super) steps_done: usize,
     /// The controller's solves and fallbacks, counted per decision.
     pub(super) health: ControllerHealth,
@@ -43,8 +44,8 @@ impl Record {
             points: Vec::new(),
             controller_s: Vec::new(),
             plant_s: Vec::new(),
-            admm: Vec::new(),
-            admm_limit: None,
+            coordination: Vec::new(),
+            coordination_method: None,
             steps_done: 0,
             health: ControllerHealth::new(inexact_solves),
             warnings: Vec::new(),
@@ -134,7 +135,9 @@ impl Record {
             sample_time_s: scenario.sample_time_s,
             simulated_s: scenario.time_s(self.steps_done),
             metrics,
-            admm: AdmmSummary::of(&self.admm),
+            coordination: self
+                .coordination_method
+                .and_then(|(method, _)| CoordinationSummary::of(method, &self.coordination)),
             controller_health: self.health.clone(),
             warnings,
             timing: TimingSummary {
@@ -181,23 +184,30 @@ pub(super) fn draw_plots(
         producer_flow_kg_s: &producer_flow,
     };
     plots::draw(out_dir, &data)?;
-    if let Some(max_iterations) = record.admm_limit.filter(|_| !record.admm.is_empty()) {
-        let time_s: Vec<f64> = record.admm.iter().map(|a| a.time_s).collect();
-        let r_t: Vec<f64> = record.admm.iter().map(|a| a.primal_temp_k).collect();
-        let r_m: Vec<f64> = record.admm.iter().map(|a| a.primal_flow_kg_s).collect();
-        // Iteration counts are small: the conversion is exact.
-        let iterations: Vec<f64> = record.admm.iter().map(|a| a.iterations as f64).collect();
-        plots::draw_admm(
-            out_dir,
-            &AdmmPlotData {
-                time_s: &time_s,
-                duration_s: scenario.duration_s,
-                primal_temp_k: &r_t,
-                primal_flow_kg_s: &r_m,
-                iterations: &iterations,
-                max_iterations,
-            },
-        )?;
+    if let Some((method, max_iterations)) = record
+        .coordination_method
+        .filter(|_| !record.coordination.is_empty())
+    {
+        let steps = &record.coordination;
+        let time_s: Vec<f64> = steps.iter().map(|a| a.time_s).collect();
+        let r_t: Vec<f64> = steps.iter().map(|a| a.primal_temp_k).collect();
+        let r_m: Vec<f64> = steps.iter().map(|a| a.primal_flow_kg_s).collect();
+        // Round counts are small: the conversion is exact.
+        let rounds: Vec<f64> = steps.iter().map(|a| a.rounds as f64).collect();
+        let label = method.to_uppercase();
+        let data = CoordinationPlotData {
+            method: &label,
+            time_s: &time_s,
+            duration_s: scenario.duration_s,
+            primal_temp_k: &r_t,
+            primal_flow_kg_s: &r_m,
+            iterations: &rounds,
+            max_iterations,
+        };
+        plots::draw_coordination(out_dir, "coordination", &data)?;
+        if method == "admm" {
+            plots::draw_coordination(out_dir, "admm", &data)?;
+        }
     }
     Ok(())
 }

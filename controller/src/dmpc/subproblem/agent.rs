@@ -1,9 +1,11 @@
 //! The agent that solves one building's subproblem with nothing but its own
 //! data and its neighbours' messages.
 
-use super::coupling::{Coupling, Message, Penalties, Side};
-use super::problem::{BuildingProblem, LocalData};
-use crate::nmpc::{Sqp, SqpSettings, Termination};
+use nalgebra::{DMatrix, DVector};
+
+use super::coupling::{add_quadratic, Class, Coupling, Message, Penalties, Side};
+use super::problem::{BuildingProblem, LocalData, T_IN, T_NEXT};
+use crate::nmpc::{reduce_single, Horizon, Sqp, SqpSettings, Termination};
 
 /// A building's solver: its problem, its SQP workspace and its latest
 /// plan. It sees its own [`LocalData`] and its neighbours' [`Message`]s.
@@ -12,6 +14,52 @@ pub struct Agent {
     pub(crate) problem: BuildingProblem,
     sqp: Sqp,
     pub(crate) plan: Vec<f64>,
+    /// ALADIN's point the local step is drawn to (z).
+    pub(crate) center: Vec<f64>,
+    /// The dynamics multipliers of the last solve.
+    multipliers: Vec<f64>,
+}
+
+/// What a building derives at its local solution for ALADIN's coupled
+/// step, in the space of its own inputs (its states follow them): its own
+/// curvature and gradient and the rows of its own constraints and coupled
+/// quantities. It never leaves the building; only what the elimination
+/// makes of it along an edge does.
+#[derive(Debug, Clone)]
+pub(crate) struct Sensitivity {
+    /// The reduced Hessian of the building's Lagrangian.
+    pub w: DMatrix<f64>,
+    /// The reduced gradient of the building's cost.
+    pub g: DVector<f64>,
+    /// S = ∂x/∂u (states × inputs): a step's states.
+    pub s: DMatrix<f64>,
+    /// Its linear equalities (the mass balances) on its inputs; the step
+    /// keeps them (rows × inputs).
+    pub equalities: DMatrix<f64>,
+    /// Its bounds on inputs and its inequality rows, each as aᵀ Δu ≤ slack.
+    pub inequalities: Vec<Inequality>,
+    /// Its coupled quantities' rows on its inputs, per side (4 K × inputs,
+    /// in [`Coupling`] order), where it has that edge.
+    pub to_predecessor: Option<DMatrix<f64>>,
+    /// The same on the edge to its successor.
+    pub to_successor: Option<DMatrix<f64>>,
+}
+
+/// One inequality of a building's step: aᵀ Δu ≤ slack, slack ≥ 0 its
+/// distance at the local solution.
+#[derive(Debug, Clone)]
+pub(crate) struct Inequality {
+    /// a, on the building's inputs.
+    pub row: DVector<f64>,
+    /// The distance to the bound at the local solution (≥ 0).
+    pub slack: f64,
+}
+
+/// A building's local solution: its plan and its dynamics multipliers.
+#[derive(Debug, Clone)]
+pub(crate) struct Solution {
+    plan: Vec<f64>,
+    multipliers: Vec<f64>,
 }
 
 /// The outcome of one subproblem solve.
@@ -29,6 +77,8 @@ impl Agent {
             problem,
             sqp: Sqp::new(),
             plan: Vec::new(),
+            center: Vec::new(),
+            multipliers: Vec::new(),
         }
     }
 
@@ -66,5 +116,181 @@ impl Agent {
             termination: result.termination,
             iterations: result.iterations,
         }
+    }
+
+    /// ALADIN's local step (SPEC §6.3): minimizes the building's cost plus
+    /// the multipliers' terms λᵀ(±copies) of its edges and the proximal term
+    /// ½ Σ ρ_j (u_j − z_j)² on its inputs (ρ of the input's class) around
+    /// its center z, from its latest plan. A failed solve keeps the plan.
+    pub(crate) fn local_step(
+        &mut self,
+        local: &LocalData,
+        duals_predecessor: Option<&Coupling>,
+        duals_successor: Option<&Coupling>,
+        proximal: Penalties,
+        settings: &SqpSettings,
+    ) -> AgentSolve {
+        let (model, mut h) = self.problem.base(local);
+        for (side, duals) in [
+            (Side::Upstream, duals_predecessor),
+            (Side::Downstream, duals_successor),
+        ] {
+            if let Some(duals) = duals {
+                self.problem.add_multiplier_terms(&mut h, side, duals);
+            }
+        }
+        for (i, class) in self.input_classes(&h) {
+            add_quadratic(&mut h, i, 0.5 * proximal.of(class), self.center[i]);
+        }
+        let result = self.sqp.solve(&h, &model, &self.plan, settings);
+        if result.is_usable() {
+            self.plan = result.z;
+            self.multipliers = result.multipliers;
+        }
+        AgentSolve {
+            termination: result.termination,
+            iterations: result.iterations,
+        }
+    }
+
+    /// Its latest local solution.
+    pub(crate) fn solution(&self) -> Solution {
+        Solution {
+            plan: self.plan.clone(),
+            multipliers: self.multipliers.clone(),
+        }
+    }
+
+    /// Goes back to a local solution.
+    pub(crate) fn restore(&mut self, s: &Solution) {
+        self.plan.clone_from(&s.plan);
+        self.multipliers.clone_from(&s.multipliers);
+    }
+
+    /// Every input's index in the plan and its class.
+    fn input_classes(&self, h: &Horizon) -> impl Iterator<Item = (usize, Class)> {
+        let nu = self.problem.role.input_count();
+        let first = h.steps * h.state_count();
+        let last = self.problem.role.last;
+        (first..h.variable_count()).map(move |i| {
+            let j = (i - first) % nu;
+            let temperature = j == T_IN || (!last && j == T_NEXT);
+            (
+                i,
+                if temperature {
+                    Class::Temperature
+                } else {
+                    Class::Flow
+                },
+            )
+        })
+    }
+
+    /// The proximal term's gradient ρ (y − z) at the local solution, its
+    /// squared norms per class (temperature, flow): ALADIN's dual residual
+    /// (zero when the local solution is its center, a KKT point of the
+    /// whole problem once the mismatch is zero too).
+    /// With the inputs' count per class.
+    pub(crate) fn dual_residual(
+        &self,
+        local: &LocalData,
+        proximal: Penalties,
+    ) -> [(f64, usize); 2] {
+        let (_, h) = self.problem.base(local);
+        let mut sums = [(0.0, 0); 2];
+        for (i, class) in self.input_classes(&h) {
+            let v = proximal.of(class) * (self.plan[i] - self.center[i]);
+            let sum = &mut sums[usize::from(class == Class::Flow)];
+            sum.0 += v * v;
+            sum.1 += 1;
+        }
+        sums
+    }
+
+    /// The building's sensitivities at its latest plan (ALADIN's coupled
+    /// step), or None if its dynamics are singular there.
+    pub(crate) fn sensitivity(&self, local: &LocalData) -> Option<Sensitivity> {
+        let (model, h) = self.problem.base(local);
+        if self.multipliers.len() != h.steps * h.state_count() {
+            return None;
+        }
+        let (w, g, s) = reduce_single(&h, &model, &self.plan, &self.multipliers)?;
+        let states = h.steps * h.state_count();
+        let n = h.variable_count() - states;
+        // A variable of the plan as a row on the inputs.
+        let on_inputs = |j: usize| -> DVector<f64> {
+            if j < states {
+                s.row(j).transpose()
+            } else {
+                let mut v = DVector::zeros(n);
+                v[j - states] = 1.0;
+                v
+            }
+        };
+        let row_of = |terms: &[(usize, f64)]| {
+            let mut v = DVector::zeros(n);
+            for (j, a) in terms {
+                v += on_inputs(*j) * *a;
+            }
+            v
+        };
+        let matrix = |rows: Vec<DVector<f64>>| {
+            if rows.is_empty() {
+                DMatrix::zeros(0, n)
+            } else {
+                DMatrix::from_columns(&rows).transpose()
+            }
+        };
+        let mut inequalities = Vec::new();
+        for j in states..h.variable_count() {
+            let v = self.plan[j];
+            for (bound, sign) in [(h.lower[j], -1.0), (h.upper[j], 1.0)] {
+                if bound.is_finite() {
+                    inequalities.push(Inequality {
+                        row: on_inputs(j) * sign,
+                        slack: (sign * (bound - v)).max(0.0),
+                    });
+                }
+            }
+        }
+        for row in &h.inequalities {
+            let value: f64 = row.terms.iter().map(|(j, a)| a * self.plan[*j]).sum();
+            inequalities.push(Inequality {
+                row: row_of(&row.terms),
+                slack: (row.rhs - value).max(0.0),
+            });
+        }
+        let side_rows = |side: Side| {
+            matrix(
+                self.problem
+                    .coupling_indices(side)
+                    .iter()
+                    .flat_map(|idx| idx.iter().map(|&j| on_inputs(j)))
+                    .collect(),
+            )
+        };
+        let role = self.problem.role;
+        Some(Sensitivity {
+            w,
+            g,
+            equalities: matrix(h.equalities.iter().map(|r| row_of(&r.terms)).collect()),
+            inequalities,
+            to_predecessor: (!role.first).then(|| side_rows(Side::Upstream)),
+            to_successor: (!role.last).then(|| side_rows(Side::Downstream)),
+            s,
+        })
+    }
+
+    /// Moves the plan by a step of its inputs `du` (its states by S du),
+    /// scaled by `alpha`, from its local solution, and makes that the new
+    /// center: ALADIN's z ← y + α Δy.
+    pub(crate) fn take_step(&mut self, sens: &Sensitivity, du: &DVector<f64>, alpha: f64) {
+        let dx = &sens.s * du;
+        let states = dx.len();
+        let mut z = self.plan.clone();
+        for (i, v) in z.iter_mut().enumerate() {
+            *v += alpha * if i < states { dx[i] } else { du[i - states] };
+        }
+        self.center = z;
     }
 }

@@ -29,6 +29,7 @@ mod coupling;
 mod problem;
 
 pub use agent::{Agent, AgentSolve};
+pub(crate) use agent::{Sensitivity, Solution};
 pub use coupling::{Class, Coupling, Message, Penalties, Side};
 pub(crate) use problem::{BuildingProblem, ColdStart, LocalModel, M_F, M_U, T_IN};
 pub use problem::{LocalData, Role};

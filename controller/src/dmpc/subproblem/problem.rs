@@ -460,6 +460,22 @@ impl BuildingProblem {
         }
     }
 
+    /// Adds the multipliers' linear terms of the edge on `side`, +λ on an
+    /// upstream copy (the edge to the successor), −λ on a downstream one
+    /// (r = x_u − x_d), without ADMM's quadratic penalty.
+    pub fn add_multiplier_terms(&self, h: &mut Horizon, side: Side, duals: &Coupling) {
+        let sign = match side {
+            Side::Upstream => -1.0,
+            Side::Downstream => 1.0,
+        };
+        let duals = duals.as_array();
+        for (q, idx) in self.coupling_indices(side).iter().enumerate() {
+            for (step, &i) in idx.iter().enumerate() {
+                h.linear[i] += sign * duals[q][step];
+            }
+        }
+    }
+
     /// Input `j` of step `step` in plan `z`.
     pub fn input_of(&self, z: &[f64], step: usize, j: usize) -> f64 {
         let (nx, nu, k) = (

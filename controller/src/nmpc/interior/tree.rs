@@ -135,13 +135,16 @@ impl BlockTree {
     }
 }
 
-/// One node's factorized pivot.
+/// One node's factorized pivot M = [A, Eᵀ; E, −D] (A: the node's block of
+/// the system with its children's updates, E: its rows on its own inputs,
+/// D: its rows' regularization), with the columns of M⁻¹ on its rows that
+/// its parent and the substitution need. Everything in it is the node's
+/// own: a distributed agent builds it from its data and its children's
+/// messages.
 #[derive(Debug, Clone)]
-struct Node {
+pub(crate) struct Pivot {
     /// The node's rows on its own inputs (rows × inputs).
     e: DMatrix<f64>,
-    /// The same rows on the parent's inputs (empty without a parent).
-    f: DMatrix<f64>,
     rho: f64,
     /// C = I − ρ D, diagonal.
     c: DVector<f64>,
@@ -151,9 +154,9 @@ struct Node {
     qe: DMatrix<f64>,
     /// Cholesky of D + C E Q⁻¹ Eᵀ C (= −S).
     s: Cholesky<f64, Dyn>,
-    /// The columns of M_b⁻¹ on the node's rows, M_b⁻¹ [0; I]: their input
-    /// part (inputs × rows) and their multiplier part (rows × rows). With
-    /// B_b = [0; F_b], M_b⁻¹ B_b = [y_u; y_l] F_b.
+    /// M⁻¹ [0; I]: its input part (inputs × rows) and its multiplier part
+    /// (rows × rows). With B = [0; F] (rows on the parent's inputs),
+    /// M⁻¹ B = [y_u; y_l] F.
     y_u: DMatrix<f64>,
     y_l: DMatrix<f64>,
 }
@@ -161,7 +164,9 @@ struct Node {
 /// The factorization of the whole system.
 #[derive(Debug, Clone)]
 pub(crate) struct Factor {
-    nodes: Vec<Node>,
+    nodes: Vec<Pivot>,
+    /// Every node's rows on its parent's inputs.
+    f: Vec<DMatrix<f64>>,
 }
 
 /// A pivot whose Q is not positive definite: the system does not have the
@@ -196,18 +201,103 @@ fn scale_rows(d: &DVector<f64>, m: &DMatrix<f64>) -> DMatrix<f64> {
     out
 }
 
-impl Node {
+impl Pivot {
+    /// Factorizes M = [A, Eᵀ; E, −D] (D > 0 diagonal); Err if it does not
+    /// have the inertia of a convex problem (Q not positive definite for
+    /// any ρ tried).
+    pub fn new(a: &DMatrix<f64>, e: DMatrix<f64>, d: DVector<f64>) -> Result<Pivot, WrongInertia> {
+        let n = a.nrows();
+        let d_max = d.iter().fold(1e-300f64, |m, v| m.max(*v));
+        let scale = (0..n).map(|i| a[(i, i)].abs()).fold(1.0, f64::max);
+        let e_norm = e.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+        let ete = e.transpose() * &e;
+        // ρ of the order that makes Eᵀ(2ρ − ρ²D)E weigh like the pivot, and
+        // ρ D ≪ 1 (C positive).
+        let rho_cap = 0.25 / d_max;
+        let mut rho = (scale / (e_norm * e_norm)).min(rho_cap);
+        let mut q_factor = None;
+        for _ in 0..4 {
+            let edt = scale_rows(&d.map(|v| rho * rho * v), &e);
+            let q = a + &ete * (2.0 * rho) - e.transpose() * edt;
+            if let Some(chol) = q.cholesky() {
+                q_factor = Some(chol);
+                break;
+            }
+            if rho >= rho_cap {
+                break;
+            }
+            rho = (rho * 100.0).min(rho_cap);
+        }
+        let wrong = WrongInertia { block: usize::MAX };
+        let q = q_factor.ok_or(wrong)?;
+        let c = d.map(|v| 1.0 - rho * v);
+        let m = e.nrows();
+        let qe = q.solve(&e.transpose());
+        let eqe = &e * &qe;
+        let mut minus_s = scale_rows(&c, &scale_rows(&c, &eqe).transpose());
+        for i in 0..m {
+            minus_s[(i, i)] += d[i];
+        }
+        let s = minus_s.cholesky().ok_or(wrong)?;
+        // M⁻¹ [0; I]: w_λ = −(−S)⁻¹ (I − ρ C E Q⁻¹Eᵀ), w_u = Q⁻¹Eᵀ (ρ I − C w_λ),
+        // v_λ = ρ E w_u + w_λ.
+        let w_l = -s.solve(&(DMatrix::identity(m, m) - scale_rows(&c, &eqe) * rho));
+        let y_u = &qe * (DMatrix::identity(m, m) * rho - scale_rows(&c, &w_l));
+        let y_l = &e * &y_u * rho + w_l;
+        Ok(Pivot {
+            e,
+            rho,
+            c,
+            q,
+            qe,
+            s,
+            y_u,
+            y_l,
+        })
+    }
+
     /// M⁻¹ [r_u; r_λ] by the congruence M⁻¹ = Pᵀ M'⁻¹ P, P = [I ρEᵀ; 0 I],
     /// M' = [Q, Eᵀ C; C E, −D], for right-hand sides in the columns of
     /// `r_u` and `r_l`:
     /// w_λ = −(D + C E Q⁻¹ Eᵀ C)⁻¹ (b_λ − C E Q⁻¹ b_u), w_u = Q⁻¹ (b_u − Eᵀ C w_λ).
-    fn solve(&self, r_u: &DMatrix<f64>, r_l: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
+    pub fn solve(&self, r_u: &DMatrix<f64>, r_l: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
         let pu = r_u + self.e.transpose() * r_l * self.rho;
         let qb = self.q.solve(&pu);
         let wl = -self.s.solve(&(r_l - scale_rows(&self.c, &(&self.e * &qb))));
         let wu = qb - &self.qe * scale_rows(&self.c, &wl);
         let vl = &self.e * &wu * self.rho + wl;
         (wu, vl)
+    }
+
+    /// M⁻¹ r for vectors.
+    pub fn solve_vector(
+        &self,
+        r_u: &DVector<f64>,
+        r_l: &DVector<f64>,
+    ) -> (DVector<f64>, DVector<f64>) {
+        let (u, l) = self.solve(&column(r_u), &column(r_l));
+        (u.column(0).into_owned(), l.column(0).into_owned())
+    }
+
+    /// The block of M⁻¹'s multiplier part on the rows `rows` (what the
+    /// parent's update −Fᵀ Y F needs, F being zero on the other rows).
+    pub fn rows_block(&self, rows: std::ops::Range<usize>) -> DMatrix<f64> {
+        self.y_l
+            .view((rows.start, rows.start), (rows.len(), rows.len()))
+            .into_owned()
+    }
+
+    /// The substitution: the node's solution (u, λ) from its forward one
+    /// (y_u, y_l) once its rows `rows` know q = F Δu_parent.
+    pub fn substitute(
+        &self,
+        (mut u, mut l): (DVector<f64>, DVector<f64>),
+        rows: std::ops::Range<usize>,
+        q: &DVector<f64>,
+    ) -> (DVector<f64>, DVector<f64>) {
+        u -= self.y_u.columns(rows.start, rows.len()) * q;
+        l -= self.y_l.columns(rows.start, rows.len()) * q;
+        (u, l)
     }
 }
 
@@ -219,7 +309,7 @@ fn column(v: &DVector<f64>) -> DMatrix<f64> {
 /// Factorizes the system for the blocks' A (each square, over the block's
 /// inputs; consumed: the children's updates are added in place), the rows
 /// and every row's regularization δ_r > 0 (the diagonal D of the rows'
-/// block: a small number for a hard constraint, 1/μ for ALADIN's slack).
+/// block).
 pub(crate) fn factor(
     tree: &BlockTree,
     mut a: Vec<DMatrix<f64>>,
@@ -227,74 +317,29 @@ pub(crate) fn factor(
     delta: &[f64],
 ) -> Result<Factor, WrongInertia> {
     let blocks = a.len();
-    let mut nodes: Vec<Option<Node>> = vec![None; blocks];
+    let mut nodes: Vec<Option<Pivot>> = vec![None; blocks];
+    let mut fs: Vec<DMatrix<f64>> = vec![DMatrix::zeros(0, 0); blocks];
     for &b in &tree.post_order {
         let n = a[b].nrows();
         let own = &tree.node_rows[b];
         let e = coefficients(rows, own, b, n);
-        let f = match tree.parent[b] {
-            Some(p) => coefficients(rows, own, p, a[p].nrows()),
-            None => DMatrix::zeros(own.len(), 0),
-        };
         let d = DVector::from_iterator(own.len(), own.iter().map(|&r| delta[r]));
-        let d_max = d.iter().fold(1e-300f64, |m, v| m.max(*v));
-        let scale = (0..n).map(|i| a[b][(i, i)].abs()).fold(1.0, f64::max);
-        let e_norm = e.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
-        let ete = e.transpose() * &e;
-        // ρ of the order that makes Eᵀ(2ρ − ρ²D)E weigh like the pivot, and
-        // ρ D ≪ 1 (C positive).
-        let rho_cap = 0.25 / d_max;
-        let mut rho = (scale / (e_norm * e_norm)).min(rho_cap);
-        let mut q_factor = None;
-        for _ in 0..4 {
-            let edt = scale_rows(&d.map(|v| rho * rho * v), &e);
-            let q = &a[b] + &ete * (2.0 * rho) - e.transpose() * edt;
-            if let Some(chol) = q.cholesky() {
-                q_factor = Some(chol);
-                break;
-            }
-            if rho >= rho_cap {
-                break;
-            }
-            rho = (rho * 100.0).min(rho_cap);
-        }
-        let q = q_factor.ok_or(WrongInertia { block: b })?;
-        let c = d.map(|v| 1.0 - rho * v);
-        let m = e.nrows();
-        let qe = q.solve(&e.transpose());
-        let eqe = &e * &qe;
-        let mut minus_s = scale_rows(&c, &scale_rows(&c, &eqe).transpose());
-        for i in 0..m {
-            minus_s[(i, i)] += d[i];
-        }
-        let s = minus_s.cholesky().ok_or(WrongInertia { block: b })?;
-        // M⁻¹ [0; I]: w_λ = −(−S)⁻¹ (I − ρ C E Q⁻¹Eᵀ), w_u = Q⁻¹Eᵀ (ρ I − C w_λ),
-        // v_λ = ρ E w_u + w_λ.
-        let w_l = -s.solve(&(DMatrix::identity(m, m) - scale_rows(&c, &eqe) * rho));
-        let y_u = &qe * (DMatrix::identity(m, m) * rho - scale_rows(&c, &w_l));
-        let y_l = &e * &y_u * rho + w_l;
+        let pivot = Pivot::new(&a[b], e, d).map_err(|_| WrongInertia { block: b })?;
         if let Some(p) = tree.parent[b] {
+            let f = coefficients(rows, own, p, a[p].nrows());
             // Parent update −Bᵀ M⁻¹ B = −Fᵀ y_λ F.
-            let update = f.transpose() * (&y_l * &f);
+            let update = f.transpose() * (&pivot.y_l * &f);
             a[p] -= (&update + update.transpose()) * 0.5;
+            fs[b] = f;
         }
-        nodes[b] = Some(Node {
-            e,
-            f,
-            rho,
-            c,
-            q,
-            qe,
-            s,
-            y_u,
-            y_l,
-        });
+        nodes[b] = Some(pivot);
     }
     Ok(Factor {
         nodes: nodes
             .into_iter()
             .map(|n| n.expect("every block is a node"))
             .collect(),
+        f: fs,
     })
 }
 
@@ -312,15 +357,13 @@ impl Factor {
         let mut y: Vec<(DVector<f64>, DVector<f64>)> =
             vec![(DVector::zeros(0), DVector::zeros(0)); blocks];
         for &b in &tree.post_order {
-            let node = &self.nodes[b];
             let rl = DVector::from_iterator(
                 tree.node_rows[b].len(),
                 tree.node_rows[b].iter().map(|&r| r_l[r]),
             );
-            let (yu, yl) = node.solve(&column(&r_u[b]), &column(&rl));
-            let (yu, yl) = (yu.column(0).into_owned(), yl.column(0).into_owned());
+            let (yu, yl) = self.nodes[b].solve_vector(&r_u[b], &rl);
             if let Some(p) = tree.parent[b] {
-                r_u[p] -= node.f.tr_mul(&yl);
+                r_u[p] -= self.f[b].transpose() * &yl;
             }
             y[b] = (yu, yl);
         }
@@ -328,13 +371,13 @@ impl Factor {
         let mut du: Vec<DVector<f64>> = vec![DVector::zeros(0); blocks];
         let mut dl = vec![0.0; r_l.len()];
         for &b in tree.post_order.iter().rev() {
-            let node = &self.nodes[b];
-            let (mut u, mut l) = y[b].clone();
-            if let Some(p) = tree.parent[b] {
-                let fd = &node.f * &du[p];
-                u -= &node.y_u * &fd;
-                l -= &node.y_l * &fd;
-            }
+            let (u, l) = match tree.parent[b] {
+                Some(p) => {
+                    let q = &self.f[b] * &du[p];
+                    self.nodes[b].substitute(y[b].clone(), 0..q.len(), &q)
+                }
+                None => y[b].clone(),
+            };
             for (i, &r) in tree.node_rows[b].iter().enumerate() {
                 dl[r] = l[i];
             }

@@ -23,10 +23,10 @@
 //!   would hide.
 //! * `producer`: the delivered supply temperature (above) and the
 //!   producer flow, as steps (below).
-//! * `admm` (DMPC runs, [`draw_admm`]): the paper's Fig. 6 — the
-//!   shared-variable mismatch, the final primal residual ‖r‖₂ of each class
-//!   at every step on a log scale (above), and the ADMM iterations per step
-//!   against i_max (below).
+//! * `coordination` (DMPC runs, [`draw_coordination`]; for ADMM also as
+//!   `admm`): the paper's Fig. 6 — the shared-variable mismatch, the final
+//!   ‖r‖₂ of each class at every step on a log scale (above), and the rounds
+//!   per step against their limit (below), for any coordination method.
 //!
 //! Text is drawn with DejaVu Sans, embedded in the binary and registered
 //! with plotters' `ab_glyph` renderer, so no system font is needed.
@@ -94,9 +94,12 @@ pub struct PlotData<'a> {
     pub producer_flow_kg_s: &'a [f64],
 }
 
-/// The ADMM convergence of a DMPC run, one value per decision t_0..t_n−1.
+/// The coordination's convergence of a DMPC run, one value per decision
+/// t_0..t_n−1.
 #[derive(Debug, Clone)]
-pub struct AdmmPlotData<'a> {
+pub struct CoordinationPlotData<'a> {
+    /// The method's name as the plot shows it (`ADMM`, `ALADIN`).
+    pub method: &'a str,
     /// t_k [s].
     pub time_s: &'a [f64],
     /// The scenario's duration [s] (the time axis' end).
@@ -105,14 +108,19 @@ pub struct AdmmPlotData<'a> {
     pub primal_temp_k: &'a [f64],
     /// Final ‖r_ṁ‖₂ [kg/s].
     pub primal_flow_kg_s: &'a [f64],
-    /// ADMM iterations.
+    /// Rounds per step.
     pub iterations: &'a [f64],
-    /// The iteration limit i_max.
+    /// The round limit.
     pub max_iterations: usize,
 }
 
-/// Draws `admm.png` and `admm.svg` into `dir`; returns the files written.
-pub fn draw_admm(dir: &Path, data: &AdmmPlotData<'_>) -> Result<Vec<PathBuf>, OutputError> {
+/// Draws `<name>.png` and `<name>.svg` into `dir`; returns the files
+/// written.
+pub fn draw_coordination(
+    dir: &Path,
+    name: &str,
+    data: &CoordinationPlotData<'_>,
+) -> Result<Vec<PathBuf>, OutputError> {
     register()?;
     let hours: Vec<f64> = data.time_s.iter().map(|t| t / 3600.0).collect();
     let positive = |y: &[f64]| -> Vec<(f64, f64)> {
@@ -152,16 +160,16 @@ pub fn draw_admm(dir: &Path, data: &AdmmPlotData<'_>) -> Result<Vec<PathBuf>, Ou
                 log_y: true,
             },
             Panel {
-                title: "ADMM iterations per step".to_owned(),
-                y_label: "Iterations".to_owned(),
+                title: format!("{} rounds per step", data.method),
+                y_label: "Rounds".to_owned(),
                 traces: vec![
                     Trace::line(
-                        "iterations".to_owned(),
+                        "rounds".to_owned(),
                         stairs_from_start(&ends, &iterations, |v| v),
                         COLOURS[0],
                     ),
                     Trace::dashed(
-                        "i_max".to_owned(),
+                        "limit".to_owned(),
                         vec![(0.0, limit), (data.duration_s / 3600.0, limit)],
                         BLACK,
                     ),
@@ -171,7 +179,7 @@ pub fn draw_admm(dir: &Path, data: &AdmmPlotData<'_>) -> Result<Vec<PathBuf>, Ou
         ],
         x_max_h: data.duration_s / 3600.0,
     };
-    save(&figure, dir, "admm", PRODUCER_SIZE)
+    save(&figure, dir, name, PRODUCER_SIZE)
 }
 
 /// Draws every plot into `dir`; returns the files written.
@@ -669,7 +677,8 @@ mod tests {
         assert!(flows.contains("ṁ_U A"), "one line per building");
         let (_, deviation) = read(&files, "temperature_deviation");
         assert!(deviation.contains("T_b − T_set [K]"));
-        let admm = AdmmPlotData {
+        let admm = CoordinationPlotData {
+            method: "ADMM",
             time_s: &t[..2],
             duration_s: 1800.0,
             primal_temp_k: &[0.5, 0.02],
@@ -677,7 +686,7 @@ mod tests {
             iterations: &[24.0, 9.0],
             max_iterations: 30,
         };
-        files.extend(draw_admm(dir.path(), &admm).expect("admm plot"));
+        files.extend(draw_coordination(dir.path(), "admm", &admm).expect("admm plot"));
         assert_eq!(files.len(), 10);
         read(&files, "admm");
     }

@@ -1,22 +1,25 @@
-//! One ADMM iteration of the paper's three-building network (SPEC §3.3):
-//! three warm-started subproblem solves in Gauss–Seidel order and the
-//! multiplier update, from the state recorded after four closed-loop steps
-//! of the scarcity scenario (SPEC §5.3).
+//! One coordination round of the paper's three-building network, for each
+//! method: an ADMM iteration (SPEC §3.3: three warm-started subproblem
+//! solves in Gauss–Seidel order and the multiplier update) and an ALADIN
+//! round (SPEC §6.3: the local solves, the sensitivities and the coupled
+//! step's sweeps), from the state recorded after four closed-loop steps of
+//! the scarcity scenario (SPEC §5.3).
 //!
-//! Each measured iteration continues from the previous one's plans and
+//! Each measured round continues from the previous one's plans and
 //! multipliers (near the step's converged point), so it is the cost of a
-//! late ADMM iteration; early iterations of a step take more SQP steps.
+//! late round; early rounds of a step take more SQP steps.
 // A benchmark binary has no API; `criterion_group!` defines an undocumented
 // `pub fn benches` that no doc comment can reach.
 #![allow(missing_docs)]
 
+use controller::dmpc::{AdmmSettings, AladinSettings, Coordination};
 use controller::{Controller, Dmpc, DmpcTuning, Measurement, Profile};
 use criterion::{criterion_group, criterion_main, Criterion};
 use models::{Inputs, Network, Plant, Segment, Stepper};
 
 const C: f64 = 273.15;
 
-fn recorded() -> Dmpc {
+fn recorded(coordination: Coordination) -> Dmpc {
     let path = concat!(
         env!("CARGO_MANIFEST_DIR"),
         "/../scenarios/networks/paper-3.json"
@@ -35,7 +38,10 @@ fn recorded() -> Dmpc {
         900.0,
         Profile::constant(C - 5.0),
         vec![Profile::constant(C + 18.0); 3],
-        DmpcTuning::default(),
+        DmpcTuning {
+            coordination,
+            ..DmpcTuning::default()
+        },
         (C + 50.0, 15.0),
     )
     .expect("controller");
@@ -67,18 +73,23 @@ fn recorded() -> Dmpc {
     ctrl
 }
 
-fn bench_iteration(c: &mut Criterion) {
-    let mut ctrl = recorded();
-    c.bench_function("admm iteration, 3 buildings (warm)", |b| {
-        b.iter(|| ctrl.extra_admm_iteration().expect("iteration"))
-    });
-    let report = ctrl.extra_admm_iteration().expect("iteration");
-    eprintln!(
-        "last iteration: {:?}, SQP iterations per building {:?}",
-        report.last(),
-        report.sqp_iterations
-    );
+fn bench_round(c: &mut Criterion) {
+    for (name, coordination) in [
+        ("admm", Coordination::Admm(AdmmSettings::default())),
+        ("aladin", Coordination::Aladin(AladinSettings::default())),
+    ] {
+        let mut ctrl = recorded(coordination);
+        c.bench_function(&format!("{name} round, 3 buildings (warm)"), |b| {
+            b.iter(|| ctrl.extra_round().expect("round"))
+        });
+        let report = ctrl.extra_round().expect("round");
+        eprintln!(
+            "{name}: last round {:?}, SQP iterations per building {:?}",
+            report.rounds.last(),
+            report.work.sqp_iterations
+        );
+    }
 }
 
-criterion_group!(benches, bench_iteration);
+criterion_group!(benches, bench_round);
 criterion_main!(benches);

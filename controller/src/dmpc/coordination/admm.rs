@@ -16,9 +16,10 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::subproblem::{Agent, Class, Coupling, LocalData, Message, Penalties, Side};
-use super::tuning::{AdmmSettings, DualStep, Stopping};
-use crate::nmpc::{SqpSettings, Termination};
+use super::{CoordinationReport, CoordinationTermination, Coordinator, SubproblemWork};
+use crate::dmpc::subproblem::{Agent, Class, Coupling, LocalData, Message, Penalties, Side};
+use crate::dmpc::tuning::{AdmmSettings, DualStep, Stopping};
+use crate::nmpc::SqpSettings;
 
 /// Residuals and penalties after one ADMM iteration.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -56,17 +57,9 @@ pub struct AdmmReport {
     pub termination: AdmmTermination,
     /// Every iteration's residuals and penalties.
     pub history: Vec<IterationRecord>,
-    /// The final SQP status of every building.
-    pub subproblems: Vec<Termination>,
-    /// SQP iterations of every building, summed over the ADMM iterations.
-    pub sqp_iterations: Vec<usize>,
-    /// Subproblem solves, over all buildings and iterations.
-    pub subproblem_solves: usize,
-    /// Of those, the ones stopped by the SQP's iteration or line-search
-    /// limit (expected in inexact ADMM: few SQP iterations per update).
-    pub subproblem_unconverged: usize,
-    /// Of those, the ones that failed (the building kept its plan).
-    pub subproblem_failed: usize,
+    /// The buildings' solves (SQP stops at the iteration limit are expected
+    /// in inexact ADMM: few SQP iterations per update).
+    pub work: SubproblemWork,
 }
 
 impl AdmmReport {
@@ -158,9 +151,7 @@ impl Admm {
             .map(|e| agents[e + 1].shared(Side::Upstream))
             .collect();
         let mut history = Vec::new();
-        let mut subproblems = vec![Termination::Converged; n];
-        let mut sqp_iterations = vec![0; n];
-        let (mut solves, mut unconverged, mut failed) = (0, 0, 0);
+        let mut work = SubproblemWork::new(n);
         let mut previous_primal = [f64::INFINITY; 2];
         let mut termination = AdmmTermination::MaxIterations;
         for iteration in 1..=limit {
@@ -182,14 +173,7 @@ impl Admm {
                     penalties,
                     sqp,
                 );
-                sqp_iterations[i] += solved.iterations;
-                solves += 1;
-                match solved.termination {
-                    Termination::Converged => {}
-                    Termination::QpFailed(_) => failed += 1,
-                    _ => unconverged += 1,
-                }
-                subproblems[i] = solved.termination;
+                work.record(i, &solved);
                 if i > 0 {
                     let new = agents[i].shared(Side::Upstream);
                     change[i - 1] = new.minus(&downs[i - 1]);
@@ -289,11 +273,79 @@ impl Admm {
         AdmmReport {
             termination,
             history,
-            subproblems,
-            sqp_iterations,
-            subproblem_solves: solves,
-            subproblem_unconverged: unconverged,
-            subproblem_failed: failed,
+            work,
         }
+    }
+}
+
+/// The columns of ADMM's per-round log (`admm.csv`, `coordination.csv`).
+pub(super) const COLUMNS: [&str; 6] = ["r_T", "r_m", "s_T", "s_m", "delta_T", "delta_m"];
+
+impl AdmmReport {
+    /// The report in the methods' common form.
+    fn common(self) -> CoordinationReport {
+        CoordinationReport {
+            method: "admm",
+            columns: COLUMNS.to_vec(),
+            rounds: self
+                .history
+                .iter()
+                .map(|r| {
+                    vec![
+                        r.primal_temp_k,
+                        r.primal_flow_kg_s,
+                        r.dual_temp,
+                        r.dual_flow,
+                        r.penalty_temp,
+                        r.penalty_flow,
+                    ]
+                })
+                .collect(),
+            termination: match self.termination {
+                AdmmTermination::Converged => CoordinationTermination::Converged,
+                AdmmTermination::MaxIterations => CoordinationTermination::RoundLimit,
+            },
+            work: self.work,
+        }
+    }
+}
+
+impl Coordinator for Admm {
+    fn method(&self) -> &'static str {
+        "admm"
+    }
+
+    fn diagnostic_names(&self) -> Vec<String> {
+        ["iterations", "converged"]
+            .iter()
+            .chain(COLUMNS.iter())
+            .map(|c| format!("admm.{c}"))
+            .collect()
+    }
+
+    fn diagnostics(&self, report: &CoordinationReport) -> Vec<f64> {
+        report.step_values(&COLUMNS)
+    }
+
+    /// Gauss–Seidel: the agents are solved one after the other (`threads`
+    /// does not apply).
+    fn coordinate(
+        &mut self,
+        agents: &mut [Agent],
+        locals: &[LocalData],
+        sqp: &SqpSettings,
+        limit: Option<usize>,
+        _threads: usize,
+    ) -> CoordinationReport {
+        let limit = limit.unwrap_or(self.settings.max_iterations);
+        self.run_limited(agents, locals, sqp, limit).common()
+    }
+
+    fn shift(&mut self) {
+        Admm::shift(self);
+    }
+
+    fn duals(&self) -> &[Coupling] {
+        Admm::duals(self)
     }
 }

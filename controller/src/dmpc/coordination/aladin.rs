@@ -1,0 +1,477 @@
+//! ALADIN (Houska, Frasch, Diehl, SIAM J. Optim. 2016) with the coupled
+//! step solved by an elimination sweep along the tree of buildings (SPEC
+//! §6.3). One round:
+//!
+//! 1. **Local steps**, in parallel: every building i solves its own NLP
+//!    with the edges' multipliers λ as linear terms on its copies and a
+//!    proximal term ½ Σ ρ_j (u_j − z_j)² on its inputs around its center
+//!    z_i: its solution y_i and the multipliers of its dynamics.
+//! 2. **Stopping rule** on measured residuals: the local solutions' coupling
+//!    mismatch r = x_u − x_d per class (temperatures, flows) below √p ε (p
+//!    coupled entries), their dual residual ρ ‖y − z‖ over all inputs below
+//!    √n ε_dual, and every local solve converged.
+//! 3. **Sensitivities**, in parallel: each building reduces its problem to
+//!    its inputs at y_i (its Lagrangian's Hessian W_i, its cost's gradient
+//!    g_i, its mass balances, its bounds and inequalities with their
+//!    distances at y_i, its coupled quantities' rows A_i).
+//! 4. **The coupled step**: the QP of [`super::qp`] (couplings softened by a
+//!    slack with penalty μ, inequalities kept as inequalities), solved by an
+//!    interior-point method whose every Newton system is one elimination
+//!    sweep from the far end to the producer and one substitution sweep
+//!    back: a building sends its predecessor only the edge's block of its
+//!    inverse (4K × 4K) and a 4K-vector, and gets back the change of its
+//!    coupled quantities (4K). A pivot without the inertia of a convex
+//!    problem is regularized by its own building.
+//! 5. **Update**: z_i ← y_i + Δy_i, λ ← λ_QP. A round whose level (largest
+//!    residual over its tolerance) is more than twice the last accepted
+//!    round's is rejected: the agents go back to the accepted round and its
+//!    coupled step is retaken with a Levenberg term σ I (σ × 10 per
+//!    rejection, ÷ 10 after a round that cut the level by 4). If the rounds
+//!    end unconverged, the round with the lowest level stands.
+//!
+//! Messages are coupled quantities and their sensitivities only, between
+//! neighbours; no building sees another's cost, states or model.
+
+use serde::{Deserialize, Serialize};
+
+use super::qp::CoupledQp;
+use super::{CoordinationReport, CoordinationTermination, Coordinator, SubproblemWork};
+use crate::dmpc::subproblem::{
+    Agent, Class, Coupling, LocalData, Penalties, Sensitivity, Side, Solution,
+};
+use crate::dmpc::tuning::count;
+use crate::error::{positive, ControllerError};
+use crate::nmpc::{SqpSettings, Termination};
+
+/// ALADIN's settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct AladinSettings {
+    /// Proximal weight ρ_T of the temperature inputs (copies of the
+    /// neighbours' temperatures) [cost/K²].
+    pub proximal_temp: f64,
+    /// Proximal weight ρ_ṁ of the flow inputs [cost/(kg/s)²].
+    pub proximal_flow: f64,
+    /// The coupled step's slack penalty μ (large: the couplings nearly
+    /// hard).
+    pub slack_penalty: f64,
+    /// Stopping: the mismatch and the displacement per coupled temperature
+    /// entry [K].
+    pub tolerance_temp_k: f64,
+    /// Stopping: the same per flow entry [kg/s].
+    pub tolerance_flow_kg_s: f64,
+    /// Stopping: the dual residual ρ ‖y − z‖ per coupled entry (cost per
+    /// unit of the quantity).
+    pub tolerance_dual: f64,
+    /// Stopping: the dual residual's tolerance relative to ‖λ‖ per class.
+    pub tolerance_dual_rel: f64,
+    /// The most rounds of one time step.
+    pub max_rounds: usize,
+    /// The Levenberg term σ I a rejected round's step is retaken with, at
+    /// first (then ×10 per rejection; ÷10 after a round that cut the level
+    /// by 4, back to 0 below this) [cost per unit²].
+    pub levenberg_start: f64,
+    /// The largest σ: beyond it the rounds stop (the best round stands).
+    pub levenberg_max: f64,
+}
+
+impl Default for AladinSettings {
+    fn default() -> Self {
+        AladinSettings {
+            proximal_temp: 1e5,
+            proximal_flow: 1e5,
+            slack_penalty: 1e5,
+            tolerance_temp_k: 0.02,
+            tolerance_flow_kg_s: 0.01,
+            tolerance_dual: 1000.0,
+            tolerance_dual_rel: 0.0,
+            max_rounds: 30,
+            levenberg_start: 1e2,
+            levenberg_max: 1e9,
+        }
+    }
+}
+
+impl AladinSettings {
+    /// Checks the settings; errors name the field.
+    pub fn validate(&self) -> Result<(), ControllerError> {
+        for (name, v) in [
+            ("proximal_temp", self.proximal_temp),
+            ("proximal_flow", self.proximal_flow),
+            ("slack_penalty", self.slack_penalty),
+            ("tolerance_temp_k", self.tolerance_temp_k),
+            ("tolerance_flow_kg_s", self.tolerance_flow_kg_s),
+            ("tolerance_dual", self.tolerance_dual),
+            ("levenberg_start", self.levenberg_start),
+            ("levenberg_max", self.levenberg_max),
+        ] {
+            positive(name, v)?;
+        }
+        if !(self.tolerance_dual_rel >= 0.0 && self.tolerance_dual_rel.is_finite()) {
+            return Err(ControllerError::invalid(
+                "tolerance_dual_rel",
+                self.tolerance_dual_rel,
+                "a finite number >= 0",
+            ));
+        }
+        if self.levenberg_max < self.levenberg_start {
+            return Err(ControllerError::invalid(
+                "levenberg_max",
+                self.levenberg_max,
+                "a number at least levenberg_start",
+            ));
+        }
+        count(
+            "max_rounds",
+            self.max_rounds,
+            super::super::tuning::MAX_ROUNDS,
+        )
+    }
+}
+
+/// The columns of ALADIN's per-round log.
+pub(super) const COLUMNS: [&str; 10] = [
+    "r_T",
+    "r_m",
+    "s_T",
+    "s_m",
+    "sigma",
+    "accepted",
+    "sweeps",
+    "regularized",
+    "sqp_max",
+    "bytes_per_edge",
+];
+
+/// The coordinator: the edges' multipliers (carried from step to step) and
+/// the step size rule's state.
+#[derive(Debug, Clone)]
+pub struct Aladin {
+    settings: AladinSettings,
+    duals: Vec<Coupling>,
+}
+
+/// Runs `f` on every agent (with its index), on up to `threads` threads in
+/// contiguous chunks; the results come back in agent order, so they do not
+/// depend on the number of threads.
+fn parallel<T: Send>(
+    agents: &mut [Agent],
+    threads: usize,
+    f: impl Fn(usize, &mut Agent) -> T + Sync,
+) -> Vec<T> {
+    let n = agents.len();
+    let threads = threads.clamp(1, n.max(1));
+    if threads == 1 {
+        return agents
+            .iter_mut()
+            .enumerate()
+            .map(|(i, a)| f(i, a))
+            .collect();
+    }
+    let chunk = n.div_ceil(threads);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = agents
+            .chunks_mut(chunk)
+            .enumerate()
+            .map(|(c, part)| {
+                let f = &f;
+                scope.spawn(move || {
+                    part.iter_mut()
+                        .enumerate()
+                        .map(|(i, a)| f(c * chunk + i, a))
+                        .collect::<Vec<T>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    })
+}
+
+impl Aladin {
+    /// ALADIN for `edges` edges over `steps` steps, λ = 0.
+    pub fn new(settings: AladinSettings, edges: usize, steps: usize) -> Self {
+        Aladin {
+            settings,
+            duals: vec![Coupling::zeros(steps); edges],
+        }
+    }
+
+    /// Every edge's mismatch r = x_u − x_d of the agents' plans.
+    fn mismatch(agents: &[Agent]) -> Vec<Coupling> {
+        agents
+            .windows(2)
+            .map(|pair| {
+                pair[0]
+                    .shared(Side::Downstream)
+                    .minus(&pair[1].shared(Side::Upstream))
+            })
+            .collect()
+    }
+
+    /// The norms per class (temperature, flow) of the couplings `v`.
+    fn norms(v: &[Coupling]) -> [f64; 2] {
+        [Class::Temperature, Class::Flow]
+            .map(|c| v.iter().map(|x| x.squared_norm(c)).sum::<f64>().sqrt())
+    }
+}
+
+/// A round whose level (its largest residual over its tolerance) exceeds
+/// this factor times the accepted round's is rejected.
+const GROWTH: f64 = 2.0;
+
+/// A round the coupled step was taken from.
+struct Accepted {
+    level: f64,
+    solutions: Vec<Solution>,
+    /// The multipliers its local steps saw.
+    duals: Vec<Coupling>,
+    /// Its sensitivities and mismatch (the coupled QP's data).
+    sens: Vec<Sensitivity>,
+    mismatch: Vec<Coupling>,
+}
+
+/// The round with the lowest level.
+struct Best {
+    level: f64,
+    solutions: Vec<Solution>,
+    duals: Vec<Coupling>,
+    subproblems: Vec<Termination>,
+}
+
+impl Coordinator for Aladin {
+    fn method(&self) -> &'static str {
+        "aladin"
+    }
+
+    fn diagnostic_names(&self) -> Vec<String> {
+        ["rounds", "converged", "r_T", "r_m", "s_T", "s_m", "sigma"]
+            .iter()
+            .map(|c| format!("aladin.{c}"))
+            .collect()
+    }
+
+    fn diagnostics(&self, report: &CoordinationReport) -> Vec<f64> {
+        report.step_values(&["r_T", "r_m", "s_T", "s_m", "sigma"])
+    }
+
+    fn coordinate(
+        &mut self,
+        agents: &mut [Agent],
+        locals: &[LocalData],
+        sqp: &SqpSettings,
+        limit: Option<usize>,
+        threads: usize,
+    ) -> CoordinationReport {
+        let n = agents.len();
+        let edges = n.saturating_sub(1);
+        let steps = self.duals.first().map_or(0, |d| d.supply_flow_kg_s.len());
+        let limit = limit.unwrap_or(self.settings.max_rounds);
+        let proximal = Penalties {
+            temp: self.settings.proximal_temp,
+            flow: self.settings.proximal_flow,
+        };
+        // The rounds start from the agents' plans (warm or cold).
+        for a in agents.iter_mut() {
+            a.center = a.plan.clone();
+        }
+        let p = (2 * steps * edges) as f64;
+        let eps = [
+            p.sqrt() * self.settings.tolerance_temp_k,
+            p.sqrt() * self.settings.tolerance_flow_kg_s,
+        ];
+        // Floats a round sends along one edge: λ and the coupled quantities
+        // (4K each), and per sweep the elimination block and vector up and
+        // the change down (4K × 4K, 4K, 4K) and the active-set flag.
+        let m = (4 * steps) as f64;
+        let bytes = |sweeps: usize| 8.0 * (2.0 * m + sweeps as f64 * (m * m + 2.0 * m + 1.0));
+        let mut rounds = Vec::new();
+        let mut work = SubproblemWork::new(n);
+        let mut termination = CoordinationTermination::RoundLimit;
+        // σ of the coupled QP's Levenberg term (0: Newton), the last
+        // accepted round (whose step is retaken with a larger σ when the
+        // round after it is rejected) and the best round (the lowest level;
+        // what stands if the rounds end unconverged).
+        let mut sigma = 0.0f64;
+        let mut accepted: Option<Accepted> = None;
+        let mut best: Option<Best> = None;
+        for _ in 0..limit {
+            let duals = &self.duals;
+            let solved = parallel(agents, threads, |i, agent| {
+                let pred = (i > 0).then(|| &duals[i - 1]);
+                let succ = (i + 1 < n).then(|| &duals[i]);
+                agent.local_step(&locals[i], pred, succ, proximal, sqp)
+            });
+            let mut sqp_max = 0usize;
+            for (i, s) in solved.iter().enumerate() {
+                sqp_max = sqp_max.max(s.iterations);
+                work.record(i, s);
+            }
+            let mismatch = Aladin::mismatch(agents);
+            let r = Aladin::norms(&mismatch);
+            let sums = agents
+                .iter()
+                .zip(locals)
+                .map(|(a, l)| a.dual_residual(l, proximal))
+                .fold([(0.0, 0); 2], |acc, v| {
+                    [0, 1].map(|c| (acc[c].0 + v[c].0, acc[c].1 + v[c].1))
+                });
+            let dual = sums.map(|(sum, _)| sum.sqrt());
+            let lambda = Aladin::norms(&self.duals);
+            let eps_dual = [0, 1].map(|c| {
+                (sums[c].1 as f64).sqrt() * self.settings.tolerance_dual
+                    + self.settings.tolerance_dual_rel * lambda[c]
+            });
+            // The round's level: its largest residual over its tolerance
+            // (infinite if a local solve failed).
+            let level = if solved.iter().all(|s| s.termination.is_usable()) {
+                (r[0] / eps[0])
+                    .max(r[1] / eps[1])
+                    .max(dual[0] / eps_dual[0])
+                    .max(dual[1] / eps_dual[1])
+            } else {
+                f64::INFINITY
+            };
+            let mut record = vec![
+                r[0],
+                r[1],
+                dual[0],
+                dual[1],
+                sigma,
+                1.0,
+                0.0,
+                0.0,
+                sqp_max as f64,
+                bytes(0),
+            ];
+            // The residuals speak for KKT points only if every local solve
+            // converged.
+            let all_converged = solved
+                .iter()
+                .all(|s| s.termination == Termination::Converged);
+            if level <= 1.0 && all_converged {
+                rounds.push(record);
+                termination = CoordinationTermination::Converged;
+                break;
+            }
+            if best.as_ref().is_none_or(|b| level < b.level) {
+                best = Some(Best {
+                    level,
+                    solutions: agents.iter().map(Agent::solution).collect(),
+                    duals: self.duals.clone(),
+                    subproblems: work.subproblems.clone(),
+                });
+            }
+            let rejected = accepted.as_ref().is_some_and(|a| level > GROWTH * a.level);
+            let (sens, mismatch) = if rejected {
+                // Back to the accepted local solutions, the step retaken
+                // with a larger σ.
+                let acc = accepted
+                    .take()
+                    .expect("a rejection follows an accepted round");
+                sigma = (sigma * 10.0).max(self.settings.levenberg_start);
+                record[5] = 0.0;
+                if sigma > self.settings.levenberg_max {
+                    rounds.push(record);
+                    termination = CoordinationTermination::Failed(format!(
+                        "no step was accepted with the Levenberg term up to {}",
+                        models::Num(self.settings.levenberg_max)
+                    ));
+                    break;
+                }
+                for (agent, s) in agents.iter_mut().zip(&acc.solutions) {
+                    agent.restore(s);
+                }
+                self.duals = acc.duals.clone();
+                let next = (acc.sens, acc.mismatch);
+                accepted = Some(Accepted {
+                    level: acc.level,
+                    solutions: acc.solutions,
+                    duals: acc.duals,
+                    sens: Vec::new(),
+                    mismatch: Vec::new(),
+                });
+                next
+            } else {
+                if accepted.as_ref().is_some_and(|a| level < 0.25 * a.level) {
+                    sigma = if sigma * 0.1 < self.settings.levenberg_start {
+                        0.0
+                    } else {
+                        sigma * 0.1
+                    };
+                }
+                let sens: Vec<Option<Sensitivity>> =
+                    parallel(agents, threads, |i, agent| agent.sensitivity(&locals[i]));
+                let Some(sens) = sens.into_iter().collect::<Option<Vec<_>>>() else {
+                    rounds.push(record);
+                    termination = CoordinationTermination::Failed(
+                        "a building's dynamics are singular at its local solution".to_owned(),
+                    );
+                    break;
+                };
+                accepted = Some(Accepted {
+                    level,
+                    solutions: agents.iter().map(Agent::solution).collect(),
+                    duals: self.duals.clone(),
+                    sens: Vec::new(),
+                    mismatch: Vec::new(),
+                });
+                (sens, mismatch)
+            };
+            record[4] = sigma;
+            let qp = CoupledQp {
+                sens: &sens,
+                mismatch: &mismatch,
+                duals: &self.duals,
+                slack_penalty: self.settings.slack_penalty,
+                sigma,
+                steps,
+            };
+            let Some(step) = qp.solve() else {
+                rounds.push(record);
+                termination = CoordinationTermination::Failed(
+                    "a pivot of the coupled step could not be made convex".to_owned(),
+                );
+                break;
+            };
+            record[6] = step.sweeps as f64;
+            record[7] = step.regularized as f64;
+            record[9] = bytes(step.sweeps);
+            rounds.push(record);
+            for ((agent, s), du) in agents.iter_mut().zip(&sens).zip(&step.du) {
+                agent.take_step(s, du, 1.0);
+            }
+            self.duals = step.lambda;
+            if let Some(acc) = accepted.as_mut() {
+                acc.sens = sens;
+                acc.mismatch = mismatch;
+            }
+        }
+        if termination != CoordinationTermination::Converged {
+            if let Some(b) = best {
+                for (agent, s) in agents.iter_mut().zip(&b.solutions) {
+                    agent.restore(s);
+                }
+                self.duals = b.duals;
+                work.subproblems = b.subproblems;
+            }
+        }
+        CoordinationReport {
+            method: "aladin",
+            columns: COLUMNS.to_vec(),
+            rounds,
+            termination,
+            work,
+        }
+    }
+
+    fn shift(&mut self) {
+        self.duals.iter_mut().for_each(Coupling::shift);
+    }
+
+    fn duals(&self) -> &[Coupling] {
+        &self.duals
+    }
+}

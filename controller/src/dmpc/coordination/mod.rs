@@ -1,0 +1,221 @@
+//! The coordination of the buildings' subproblems within one time step
+//! (SPEC §3.3, §6.3): a method owns the rounds of one decision — the
+//! agents' local solves and whatever it exchanges between them along the
+//! edges — its stopping rule on measured residuals, and a per-round log.
+//!
+//! * [`Admm`] — the paper's family (SPEC §3.3): Gauss–Seidel sweeps of the
+//!   subproblems with augmented-Lagrangian terms, both variants.
+//! * [`Aladin`] — ALADIN (SPEC §6.3): parallel local solves with a
+//!   proximal term, then a coupled Newton step solved by an elimination
+//!   sweep along the tree of buildings, with neighbour-only messages.
+//!
+//! A method is chosen by `controller.tuning.coordination`
+//! ([`Coordination`]).
+
+mod admm;
+mod aladin;
+mod qp;
+
+pub use admm::{Admm, AdmmReport, AdmmTermination, IterationRecord};
+pub use aladin::{Aladin, AladinSettings};
+
+use serde::{Deserialize, Serialize};
+
+use super::subproblem::{Agent, AgentSolve, Coupling, LocalData};
+use super::tuning::AdmmSettings;
+use crate::error::ControllerError;
+use crate::nmpc::{SqpSettings, Termination};
+
+/// How the buildings are coordinated (`controller.tuning.coordination`,
+/// tagged by `kind`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(tag = "kind", rename_all = "snake_case")]
+pub enum Coordination {
+    /// ADMM (the paper's family): `{"kind": "admm", …}` with
+    /// [`AdmmSettings`]' fields (the converging default, or the paper's
+    /// variant).
+    Admm(AdmmSettings),
+    /// ALADIN with the sweep: `{"kind": "aladin", …}` with
+    /// [`AladinSettings`]' fields. The default.
+    Aladin(AladinSettings),
+}
+
+impl Default for Coordination {
+    fn default() -> Self {
+        Coordination::Aladin(AladinSettings::default())
+    }
+}
+
+impl Coordination {
+    /// Checks the settings; errors name the field.
+    pub fn validate(&self) -> Result<(), ControllerError> {
+        match self {
+            Coordination::Admm(s) => s.validate(),
+            Coordination::Aladin(s) => s.validate(),
+        }
+    }
+
+    /// The method's name.
+    pub fn method(&self) -> &'static str {
+        match self {
+            Coordination::Admm(_) => "admm",
+            Coordination::Aladin(_) => "aladin",
+        }
+    }
+
+    /// The names of the method's per-round values.
+    pub fn columns(&self) -> Vec<&'static str> {
+        match self {
+            Coordination::Admm(_) => admm::COLUMNS.to_vec(),
+            Coordination::Aladin(_) => aladin::COLUMNS.to_vec(),
+        }
+    }
+
+    /// The most rounds of one time step.
+    pub fn round_limit(&self) -> usize {
+        match self {
+            Coordination::Admm(s) => s.max_iterations,
+            Coordination::Aladin(s) => s.max_rounds,
+        }
+    }
+
+    /// A coordinator for `edges` edges over `steps` steps.
+    pub(crate) fn build(&self, edges: usize, steps: usize) -> Box<dyn Coordinator> {
+        match self {
+            Coordination::Admm(s) => Box::new(Admm::new(*s, edges, steps)),
+            Coordination::Aladin(s) => Box::new(Aladin::new(*s, edges, steps)),
+        }
+    }
+}
+
+/// Why the rounds of a time step ended.
+#[derive(Debug, Clone, PartialEq)]
+pub enum CoordinationTermination {
+    /// The stopping rule held.
+    Converged,
+    /// The round limit came first.
+    RoundLimit,
+    /// The method could not go on (the reason); the last usable plans stand.
+    Failed(String),
+}
+
+/// One time step's coordination: the rounds' log (one value per column per
+/// round), why it ended, and the agents' subproblem statistics.
+#[derive(Debug, Clone, PartialEq)]
+pub struct CoordinationReport {
+    /// The method (`admm`, `aladin`).
+    pub method: &'static str,
+    /// Names of the per-round values (`r_T`, `r_m`, … of the method).
+    pub columns: Vec<&'static str>,
+    /// The rounds' values, in `columns` order.
+    pub rounds: Vec<Vec<f64>>,
+    /// Why the rounds ended.
+    pub termination: CoordinationTermination,
+    /// The buildings' solves over the rounds.
+    pub work: SubproblemWork,
+}
+
+/// The buildings' local solves over one decision's rounds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct SubproblemWork {
+    /// The final SQP status of every building.
+    pub subproblems: Vec<Termination>,
+    /// SQP iterations of every building, summed over the rounds.
+    pub sqp_iterations: Vec<usize>,
+    /// Subproblem solves, over all buildings and rounds.
+    pub solves: usize,
+    /// Of those, the ones stopped by the SQP's iteration or line-search
+    /// limit.
+    pub unconverged: usize,
+    /// Of those, the ones that failed (the building kept its plan).
+    pub failed: usize,
+}
+
+impl SubproblemWork {
+    /// No solves yet, for `n` buildings.
+    pub fn new(n: usize) -> Self {
+        SubproblemWork {
+            subproblems: vec![Termination::Converged; n],
+            sqp_iterations: vec![0; n],
+            solves: 0,
+            unconverged: 0,
+            failed: 0,
+        }
+    }
+
+    /// Counts building `i`'s solve.
+    pub fn record(&mut self, i: usize, solved: &AgentSolve) {
+        self.sqp_iterations[i] += solved.iterations;
+        self.solves += 1;
+        match solved.termination {
+            Termination::Converged => {}
+            Termination::QpFailed(_) => self.failed += 1,
+            _ => self.unconverged += 1,
+        }
+        self.subproblems[i] = solved.termination.clone();
+    }
+}
+
+impl CoordinationReport {
+    /// The per-step diagnostics of a method: the rounds, 1 if converged
+    /// (else 0), then the last round's value of each of `columns`.
+    pub fn step_values(&self, columns: &[&str]) -> Vec<f64> {
+        let mut values = vec![
+            self.round_count() as f64,
+            if self.converged() { 1.0 } else { 0.0 },
+        ];
+        values.extend(columns.iter().map(|c| self.last(c)));
+        values
+    }
+
+    /// Rounds done.
+    pub fn round_count(&self) -> usize {
+        self.rounds.len()
+    }
+
+    /// Whether the stopping rule held.
+    pub fn converged(&self) -> bool {
+        self.termination == CoordinationTermination::Converged
+    }
+
+    /// The last round's value of `column` (NaN if there is none).
+    pub fn last(&self, column: &str) -> f64 {
+        let at = self.columns.iter().position(|c| *c == column);
+        match (at, self.rounds.last()) {
+            (Some(i), Some(row)) => row[i],
+            _ => f64::NAN,
+        }
+    }
+}
+
+/// A coordination method: the rounds of one decision from the agents'
+/// current plans (warm or cold), and its state carried to the next one.
+pub trait Coordinator: std::fmt::Debug + Send {
+    /// The method's name.
+    fn method(&self) -> &'static str;
+
+    /// The names of the per-step diagnostics (`ctrl.<name>` columns).
+    fn diagnostic_names(&self) -> Vec<String>;
+
+    /// The per-step diagnostics of a report, one per name.
+    fn diagnostics(&self, report: &CoordinationReport) -> Vec<f64>;
+
+    /// Runs rounds until the stopping rule holds or `limit` rounds (the
+    /// method's own limit if None) are done, the local solves of a round on
+    /// up to `threads` threads.
+    fn coordinate(
+        &mut self,
+        agents: &mut [Agent],
+        locals: &[LocalData],
+        sqp: &SqpSettings,
+        limit: Option<usize>,
+        threads: usize,
+    ) -> CoordinationReport;
+
+    /// Moves the carried state (multipliers, penalties) one step on (the
+    /// warm start of the next decision).
+    fn shift(&mut self);
+
+    /// The edges' multipliers λ of the coupling x_u − x_d = 0 (edge order).
+    fn duals(&self) -> &[Coupling];
+}
