@@ -18,6 +18,9 @@
 //! a call (a bug) moves the instance to [`Machine::Error`], from which
 //! fmi2Reset or fmi2SetFMUstate recover.
 
+mod co_simulation;
+mod lifecycle;
+mod model_exchange;
 mod snapshot;
 mod values;
 
@@ -26,14 +29,11 @@ use std::borrow::Cow;
 use models::limits::STATE_TEMP_K;
 use models::{Inputs, ModelError, Network, Num, Plant, StateLayout, Stepper};
 
-use crate::error::{Error, Warnings};
+use crate::error::Error;
 use crate::variables::{self, InputSlot, Kind, Variable};
 
+pub use co_simulation::TIME_TOLERANCE;
 pub use snapshot::Snapshot;
-
-/// Relative tolerance when comparing the importer's communication point
-/// with the FMU's time: |t − time| ≤ TIME_TOLERANCE · max(1, |time|).
-pub const TIME_TOLERANCE: f64 = 1e-9;
 
 /// The interface an instance was created for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -245,233 +245,6 @@ impl Instance {
         Error::new(format!("invalid parameters: {err}"))
     }
 
-    /// fmi2SetupExperiment. The tolerance is accepted and ignored: the
-    /// plant is stepped exactly.
-    pub fn setup_experiment(
-        &mut self,
-        tolerance: Option<f64>,
-        start_time_s: f64,
-        stop_time_s: Option<f64>,
-    ) -> Result<Warnings, Error> {
-        self.require("fmi2SetupExperiment", &[Machine::Instantiated])?;
-        if !start_time_s.is_finite() {
-            return Err(Error::new(format!(
-                "startTime = {start_time_s}: expected a finite number"
-            )));
-        }
-        if let Some(stop) = stop_time_s {
-            if !(stop.is_finite() && stop >= start_time_s) {
-                return Err(Error::new(format!(
-                    "stopTime = {}: expected a finite number >= startTime = {}",
-                    Num(stop),
-                    Num(start_time_s)
-                )));
-            }
-        }
-        let mut warnings = Vec::new();
-        if let Some(tol) = tolerance {
-            if !(tol.is_finite() && tol > 0.0) {
-                warnings.push(format!(
-                    "tolerance = {} is not a positive number; ignored (the plant is stepped exactly)",
-                    Num(tol)
-                ));
-            }
-        }
-        self.core.time_s = start_time_s;
-        self.core.stop_time_s = stop_time_s;
-        Ok(warnings)
-    }
-
-    /// fmi2EnterInitializationMode.
-    pub fn enter_initialization_mode(&mut self) -> Result<(), Error> {
-        self.require("fmi2EnterInitializationMode", &[Machine::Instantiated])?;
-        self.core.machine = Machine::InitializationMode;
-        Ok(())
-    }
-
-    /// fmi2ExitInitializationMode: validates the parameters, builds the
-    /// plant, and sets the states to their start values.
-    pub fn exit_initialization_mode(&mut self) -> Result<(), Error> {
-        self.require("fmi2ExitInitializationMode", &[Machine::InitializationMode])?;
-        self.core
-            .network
-            .validate()
-            .map_err(|err| self.invalid_network(&err))?;
-        let plant =
-            Plant::new(self.core.network.clone()).map_err(|err| self.invalid_network(&err))?;
-        self.plant = Some(plant);
-        self.core.x = self.core.starts.clone();
-        self.core.machine = match self.kind {
-            FmuKind::ModelExchange => Machine::EventMode,
-            FmuKind::CoSimulation => Machine::StepComplete,
-        };
-        Ok(())
-    }
-
-    /// fmi2Terminate.
-    pub fn terminate(&mut self) -> Result<(), Error> {
-        self.require(
-            "fmi2Terminate",
-            &[
-                Machine::EventMode,
-                Machine::ContinuousTimeMode,
-                Machine::StepComplete,
-            ],
-        )?;
-        self.core.machine = Machine::Terminated;
-        Ok(())
-    }
-
-    /// fmi2Reset: back to Instantiated with the FMU's defaults.
-    pub fn reset(&mut self) {
-        self.core = default_core(&self.defaults, &self.vars, self.layout);
-        self.plant = None;
-        self.stepper = Stepper::new();
-    }
-
-    /// Records that a call panicked: the instance may be inconsistent.
-    pub fn mark_error(&mut self) {
-        self.core.machine = Machine::Error;
-    }
-
-    /// fmi2DoStep: advances by `step_s` with the inputs held, exactly.
-    pub fn do_step(&mut self, current_time_s: f64, step_s: f64) -> Result<(), Error> {
-        self.require_kind("fmi2DoStep", FmuKind::CoSimulation)?;
-        self.require("fmi2DoStep", &[Machine::StepComplete])?;
-        let time = self.core.time_s;
-        if !current_time_s.is_finite()
-            || (current_time_s - time).abs() > TIME_TOLERANCE * time.abs().max(1.0)
-        {
-            return Err(Error::new(format!(
-                "currentCommunicationPoint = {} does not match the FMU's time {}",
-                Num(current_time_s),
-                Num(time)
-            )));
-        }
-        if !(step_s.is_finite() && step_s >= 0.0) {
-            return Err(Error::new(format!(
-                "communicationStepSize = {}: expected a finite number >= 0",
-                Num(step_s)
-            )));
-        }
-        let plant = self
-            .plant
-            .as_ref()
-            .ok_or_else(|| Error::new("the plant was not built at initialization"))?;
-        let mut x = self.core.x.clone();
-        self.stepper
-            .step(plant, &mut x, &self.core.inputs, step_s)
-            .map_err(|err| {
-                Error::new(format!("the step from t = {} s failed: {err}", Num(time)))
-            })?;
-        let end = current_time_s + step_s;
-        self.check_states(&x).map_err(|why| {
-            Error::new(format!(
-                "the step from t = {} s to {} s gives {why}; the step is not taken (the FMU stays at t = {} s)",
-                Num(time),
-                Num(end),
-                Num(time)
-            ))
-        })?;
-        self.core.x = x;
-        self.core.time_s = end;
-        Ok(())
-    }
-
-    /// fmi2GetRealStatus(fmi2LastSuccessfulTime) and the like: the status
-    /// functions exist for asynchronous steps, which this FMU never makes.
-    fn require_status(&self, function: &str) -> Result<(), Error> {
-        self.require_kind(function, FmuKind::CoSimulation)?;
-        self.require(
-            function,
-            &[Machine::StepComplete, Machine::Terminated, Machine::Error],
-        )
-    }
-
-    /// The time reached by the last successful fmi2DoStep.
-    pub fn last_successful_time_s(&self) -> Result<f64, Error> {
-        self.require_status("fmi2GetRealStatus")?;
-        Ok(self.core.time_s)
-    }
-
-    /// Whether the FMU asks to stop (never).
-    pub fn terminated(&self) -> Result<bool, Error> {
-        self.require_status("fmi2GetBooleanStatus")?;
-        Ok(false)
-    }
-
-    /// A status kind this FMU has no value for.
-    pub fn unavailable_status(&self, function: &str, kind: &str) -> Result<(), Error> {
-        self.require_status(function)?;
-        Err(Error::discard(format!(
-            "status {kind} is not available: this FMU never returns fmi2Pending (steps are synchronous)"
-        )))
-    }
-
-    /// fmi2EnterEventMode.
-    pub fn enter_event_mode(&mut self) -> Result<(), Error> {
-        self.require_kind("fmi2EnterEventMode", FmuKind::ModelExchange)?;
-        self.require(
-            "fmi2EnterEventMode",
-            &[Machine::ContinuousTimeMode, Machine::EventMode],
-        )?;
-        self.core.machine = Machine::EventMode;
-        Ok(())
-    }
-
-    /// fmi2NewDiscreteStates: this FMU has no discrete states or events.
-    pub fn new_discrete_states(&mut self) -> Result<EventInfo, Error> {
-        self.require_kind("fmi2NewDiscreteStates", FmuKind::ModelExchange)?;
-        self.require("fmi2NewDiscreteStates", &[Machine::EventMode])?;
-        Ok(EventInfo::default())
-    }
-
-    /// fmi2EnterContinuousTimeMode.
-    pub fn enter_continuous_time_mode(&mut self) -> Result<(), Error> {
-        self.require_kind("fmi2EnterContinuousTimeMode", FmuKind::ModelExchange)?;
-        self.require("fmi2EnterContinuousTimeMode", &[Machine::EventMode])?;
-        self.core.machine = Machine::ContinuousTimeMode;
-        Ok(())
-    }
-
-    /// fmi2CompletedIntegratorStep: returns (enterEventMode,
-    /// terminateSimulation), both always false.
-    pub fn completed_integrator_step(&mut self) -> Result<(bool, bool), Error> {
-        self.require_kind("fmi2CompletedIntegratorStep", FmuKind::ModelExchange)?;
-        self.require(
-            "fmi2CompletedIntegratorStep",
-            &[Machine::ContinuousTimeMode],
-        )?;
-        Ok((false, false))
-    }
-
-    /// fmi2SetTime.
-    pub fn set_time(&mut self, time_s: f64) -> Result<(), Error> {
-        self.require_kind("fmi2SetTime", FmuKind::ModelExchange)?;
-        self.require(
-            "fmi2SetTime",
-            &[Machine::EventMode, Machine::ContinuousTimeMode],
-        )?;
-        if !time_s.is_finite() {
-            return Err(Error::new(format!(
-                "time = {time_s}: expected a finite number"
-            )));
-        }
-        self.core.time_s = time_s;
-        Ok(())
-    }
-
-    fn check_state_len(&self, what: &str, n: usize) -> Result<(), Error> {
-        if n == self.layout.len() {
-            Ok(())
-        } else {
-            Err(Error::new(format!(
-                "{what} = {n}, but the FMU has {} continuous states",
-                self.layout.len()
-            )))
-        }
-    }
-
     /// The first state of `x` that is not a finite temperature in
     /// [`STATE_TEMP_K`], as `<name> = <value> K, …`: the plant's own check
     /// of its results (the exact solution stays within the inputs' and
@@ -486,86 +259,6 @@ impl Instance {
                 STATE_TEMP_K
             )),
         }
-    }
-
-    /// fmi2SetContinuousStates: all values must be finite (else nothing
-    /// is set).
-    pub fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), Error> {
-        self.require_kind("fmi2SetContinuousStates", FmuKind::ModelExchange)?;
-        self.require(
-            "fmi2SetContinuousStates",
-            &[Machine::ContinuousTimeMode, Machine::EventMode],
-        )?;
-        self.check_state_len("nx", x.len())?;
-        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-            let name = variables::state_name(&self.core.network, self.layout, i);
-            return Err(Error::new(format!(
-                "state {name} = {}: expected a finite number; no state was set",
-                x[i]
-            )));
-        }
-        self.check_states(x)
-            .map_err(|why| Error::new(format!("states with {why}; no state was set")))?;
-        self.core.x.copy_from_slice(x);
-        Ok(())
-    }
-
-    /// fmi2GetContinuousStates.
-    pub fn get_continuous_states(&self, x: &mut [f64]) -> Result<(), Error> {
-        self.require_kind("fmi2GetContinuousStates", FmuKind::ModelExchange)?;
-        self.require("fmi2GetContinuousStates", &GET_STATES)?;
-        self.check_state_len("nx", x.len())?;
-        x.copy_from_slice(self.current_state());
-        Ok(())
-    }
-
-    /// fmi2GetDerivatives: dx/dt at the current states, inputs and flows.
-    pub fn get_derivatives(&self, dx: &mut [f64]) -> Result<(), Error> {
-        self.require_kind("fmi2GetDerivatives", FmuKind::ModelExchange)?;
-        self.require("fmi2GetDerivatives", &GET_STATES)?;
-        self.check_state_len("nx", dx.len())?;
-        self.derivatives(dx)
-    }
-
-    /// dx/dt at the current states (also behind the `der(...)` variables).
-    fn derivatives(&self, dx: &mut [f64]) -> Result<(), Error> {
-        let plant = self.plant()?;
-        let flows = plant.flows(&self.core.inputs);
-        plant.derivatives(self.current_state(), &self.core.inputs, &flows, dx);
-        match dx.iter().position(|v| !v.is_finite()) {
-            None => Ok(()),
-            Some(i) => Err(Error::new(format!(
-                "der({}) = {}: the derivative is not a finite number",
-                variables::state_name(&self.core.network, self.layout, i),
-                dx[i]
-            ))),
-        }
-    }
-
-    /// fmi2GetEventIndicators: there are none.
-    pub fn get_event_indicators(&self, indicators: &mut [f64]) -> Result<(), Error> {
-        self.require_kind("fmi2GetEventIndicators", FmuKind::ModelExchange)?;
-        self.require("fmi2GetEventIndicators", &GET_STATES)?;
-        if indicators.is_empty() {
-            Ok(())
-        } else {
-            Err(Error::new(format!(
-                "ni = {}, but the FMU has no event indicators",
-                indicators.len()
-            )))
-        }
-    }
-
-    /// fmi2GetNominalsOfContinuousStates: 1 for every state, the default
-    /// of the modelDescription's `nominal` attribute.
-    pub fn get_nominals(&self, nominals: &mut [f64]) -> Result<(), Error> {
-        self.require_kind("fmi2GetNominalsOfContinuousStates", FmuKind::ModelExchange)?;
-        let mut allowed = GET_STATES.to_vec();
-        allowed.push(Machine::Instantiated);
-        self.require("fmi2GetNominalsOfContinuousStates", &allowed)?;
-        self.check_state_len("nx", nominals.len())?;
-        nominals.fill(1.0);
-        Ok(())
     }
 }
 
@@ -605,52 +298,5 @@ fn input_value(inputs: &Inputs, slot: InputSlot) -> f64 {
         InputSlot::SupplyTempSet => inputs.supply_temp_set_k,
         InputSlot::ProducerFlowSet => inputs.producer_flow_set_kg_s,
         InputSlot::FlowRequest(i) => inputs.flow_requests_kg_s[i],
-    }
-}
-
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    fn stepping() -> Instance {
-        let json = include_str!("../../../scenarios/networks/paper-3.json");
-        let network = Network::from_json(json).expect("valid network");
-        let mut instance = Instance::new(FmuKind::CoSimulation, network);
-        instance.setup_experiment(None, 0.0, None).expect("setup");
-        instance.enter_initialization_mode().expect("enter");
-        instance.exit_initialization_mode().expect("exit");
-        instance
-    }
-
-    /// Issue 8, item 7: a step that ends in an implausible or non-finite
-    /// state is an error naming the state, and the step is not taken.
-    #[test]
-    fn a_step_to_an_implausible_state_is_an_error_and_not_taken() {
-        for (bad, shown) in [
-            (1e4, "A.T_S1 = 9999."),
-            (f64::NAN, "state after step = non-finite"),
-        ] {
-            let mut instance = stepping();
-            instance.do_step(0.0, 900.0).expect("a plausible step");
-            // A state no physics can reach (as a numerical failure would
-            // leave it): the next step cannot bring it back in range.
-            instance.core.x[1] = bad;
-            let before = instance.core.x.clone();
-            let err = instance.do_step(900.0, 1.0).expect_err("implausible");
-            assert_eq!(err.status, crate::Status::Error);
-            assert!(err.message.contains(shown), "{}", err.message);
-            assert!(err.message.contains("from t = 900 s"), "{}", err.message);
-            assert_eq!(instance.time_s(), 900.0);
-            assert_eq!(instance.core.x[0], before[0]);
-        }
-        let mut instance = stepping();
-        instance.core.x[1] = 1e4;
-        let err = instance.do_step(0.0, 1.0).expect_err("implausible");
-        assert!(
-            err.message
-                .contains("outside the plausible range [100, 600] K"),
-            "{}",
-            err.message
-        );
     }
 }

@@ -1,0 +1,153 @@
+//! The Model Exchange functions: event and continuous-time mode, time and
+//! states set by the importer, and the derivatives it integrates (this
+//! FMU has no events, event indicators or discrete states).
+
+use super::{EventInfo, FmuKind, Instance, Machine, GET_STATES};
+use crate::error::Error;
+use crate::variables;
+
+impl Instance {
+    /// fmi2EnterEventMode.
+    pub fn enter_event_mode(&mut self) -> Result<(), Error> {
+        self.require_kind("fmi2EnterEventMode", FmuKind::ModelExchange)?;
+        self.require(
+            "fmi2EnterEventMode",
+            &[Machine::ContinuousTimeMode, Machine::EventMode],
+        )?;
+        self.core.machine = Machine::EventMode;
+        Ok(())
+    }
+
+    /// fmi2NewDiscreteStates: this FMU has no discrete states or events.
+    pub fn new_discrete_states(&mut self) -> Result<EventInfo, Error> {
+        self.require_kind("fmi2NewDiscreteStates", FmuKind::ModelExchange)?;
+        self.require("fmi2NewDiscreteStates", &[Machine::EventMode])?;
+        Ok(EventInfo::default())
+    }
+
+    /// fmi2EnterContinuousTimeMode.
+    pub fn enter_continuous_time_mode(&mut self) -> Result<(), Error> {
+        self.require_kind("fmi2EnterContinuousTimeMode", FmuKind::ModelExchange)?;
+        self.require("fmi2EnterContinuousTimeMode", &[Machine::EventMode])?;
+        self.core.machine = Machine::ContinuousTimeMode;
+        Ok(())
+    }
+
+    /// fmi2CompletedIntegratorStep: returns (enterEventMode,
+    /// terminateSimulation), both always false.
+    pub fn completed_integrator_step(&mut self) -> Result<(bool, bool), Error> {
+        self.require_kind("fmi2CompletedIntegratorStep", FmuKind::ModelExchange)?;
+        self.require(
+            "fmi2CompletedIntegratorStep",
+            &[Machine::ContinuousTimeMode],
+        )?;
+        Ok((false, false))
+    }
+
+    /// fmi2SetTime.
+    pub fn set_time(&mut self, time_s: f64) -> Result<(), Error> {
+        self.require_kind("fmi2SetTime", FmuKind::ModelExchange)?;
+        self.require(
+            "fmi2SetTime",
+            &[Machine::EventMode, Machine::ContinuousTimeMode],
+        )?;
+        if !time_s.is_finite() {
+            return Err(Error::new(format!(
+                "time = {time_s}: expected a finite number"
+            )));
+        }
+        self.core.time_s = time_s;
+        Ok(())
+    }
+
+    fn check_state_len(&self, what: &str, n: usize) -> Result<(), Error> {
+        if n == self.layout.len() {
+            Ok(())
+        } else {
+            Err(Error::new(format!(
+                "{what} = {n}, but the FMU has {} continuous states",
+                self.layout.len()
+            )))
+        }
+    }
+
+    /// fmi2SetContinuousStates: all values must be finite (else nothing
+    /// is set).
+    pub fn set_continuous_states(&mut self, x: &[f64]) -> Result<(), Error> {
+        self.require_kind("fmi2SetContinuousStates", FmuKind::ModelExchange)?;
+        self.require(
+            "fmi2SetContinuousStates",
+            &[Machine::ContinuousTimeMode, Machine::EventMode],
+        )?;
+        self.check_state_len("nx", x.len())?;
+        if let Some(i) = x.iter().position(|v| !v.is_finite()) {
+            let name = variables::state_name(&self.core.network, self.layout, i);
+            return Err(Error::new(format!(
+                "state {name} = {}: expected a finite number; no state was set",
+                x[i]
+            )));
+        }
+        self.check_states(x)
+            .map_err(|why| Error::new(format!("states with {why}; no state was set")))?;
+        self.core.x.copy_from_slice(x);
+        Ok(())
+    }
+
+    /// fmi2GetContinuousStates.
+    pub fn get_continuous_states(&self, x: &mut [f64]) -> Result<(), Error> {
+        self.require_kind("fmi2GetContinuousStates", FmuKind::ModelExchange)?;
+        self.require("fmi2GetContinuousStates", &GET_STATES)?;
+        self.check_state_len("nx", x.len())?;
+        x.copy_from_slice(self.current_state());
+        Ok(())
+    }
+
+    /// fmi2GetDerivatives: dx/dt at the current states, inputs and flows.
+    pub fn get_derivatives(&self, dx: &mut [f64]) -> Result<(), Error> {
+        self.require_kind("fmi2GetDerivatives", FmuKind::ModelExchange)?;
+        self.require("fmi2GetDerivatives", &GET_STATES)?;
+        self.check_state_len("nx", dx.len())?;
+        self.derivatives(dx)
+    }
+
+    /// dx/dt at the current states (also behind the `der(...)` variables).
+    pub(super) fn derivatives(&self, dx: &mut [f64]) -> Result<(), Error> {
+        let plant = self.plant()?;
+        let flows = plant.flows(&self.core.inputs);
+        plant.derivatives(self.current_state(), &self.core.inputs, &flows, dx);
+        match dx.iter().position(|v| !v.is_finite()) {
+            None => Ok(()),
+            Some(i) => Err(Error::new(format!(
+                "der({}) = {}: the derivative is not a finite number",
+                variables::state_name(&self.core.network, self.layout, i),
+                dx[i]
+            ))),
+        }
+    }
+
+    /// fmi2GetEventIndicators: there are none.
+    pub fn get_event_indicators(&self, indicators: &mut [f64]) -> Result<(), Error> {
+        self.require_kind("fmi2GetEventIndicators", FmuKind::ModelExchange)?;
+        self.require("fmi2GetEventIndicators", &GET_STATES)?;
+        if indicators.is_empty() {
+            Ok(())
+        } else {
+            Err(Error::new(format!(
+                "ni = {}, but the FMU has no event indicators",
+                indicators.len()
+            )))
+        }
+    }
+
+    /// fmi2GetNominalsOfContinuousStates: 1 for every state, the default
+    /// of the modelDescription's `nominal` attribute.
+    pub fn get_nominals(&self, nominals: &mut [f64]) -> Result<(), Error> {
+        self.require_kind("fmi2GetNominalsOfContinuousStates", FmuKind::ModelExchange)?;
+        let mut allowed = GET_STATES.to_vec();
+        allowed.push(Machine::Instantiated);
+        self.require("fmi2GetNominalsOfContinuousStates", &allowed)?;
+        self.check_state_len("nx", nominals.len())?;
+        nominals.fill(1.0);
+        Ok(())
+    }
+}
