@@ -17,7 +17,8 @@ fn line(buildings: usize) -> Network {
     network
 }
 
-/// Four closed-loop steps; returns (ADMM iterations, stopped, decisions).
+/// Four closed-loop steps; returns (coordination rounds, stopped,
+/// decisions).
 fn run(buildings: usize) -> Vec<(f64, f64, controller::Decision)> {
     let network = line(buildings);
     let plant = Plant::new(network.clone()).expect("plant");
@@ -77,10 +78,14 @@ fn a_two_building_line_converges_and_heats_both() {
     }
 }
 
+/// Under ALADIN (the default) a lone building's first round moves it from
+/// its center (the shifted or cold plan) to its optimum; the second finds
+/// it there.
 #[test]
-fn a_single_building_needs_one_iteration() {
-    for (k, (iterations, stopped, d)) in run(1).iter().enumerate() {
-        assert_eq!((*iterations, *stopped), (1.0, 1.0), "step {k}: {d:?}");
+fn a_single_building_needs_at_most_two_rounds() {
+    for (k, (rounds, stopped, d)) in run(1).iter().enumerate() {
+        assert!(*rounds <= 2.0, "step {k}: {rounds} rounds, {d:?}");
+        assert_eq!(*stopped, 1.0, "step {k}: {d:?}");
         assert!(d.flow_requests_kg_s[0] > 0.5, "{d:?}");
     }
 }

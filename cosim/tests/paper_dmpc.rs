@@ -12,7 +12,7 @@ mod common;
 use common::{dhn, load_error, repo, scenario_copy, text};
 
 #[test]
-fn the_paper_scenarios_load_with_the_default_tuning() {
+fn the_paper_scenarios_load_with_the_default_tuning_and_admm() {
     // The scale scenarios' rate limits scale with N: `tests/scale.rs`.
     for (name, buildings) in [
         ("scenarios/paper/dmpc-24h.json", 3),
@@ -20,9 +20,13 @@ fn the_paper_scenarios_load_with_the_default_tuning() {
     ] {
         let scenario = Scenario::load(&repo().join(name)).unwrap_or_else(|e| panic!("{name}: {e}"));
         assert_eq!(scenario.network.building_count(), buildings, "{name}");
+        // The default tuning, but the paper's coordination (ADMM) by name.
         assert_eq!(
             scenario.controller,
-            ControllerConfig::Dmpc(controller::DmpcTuning::default()),
+            ControllerConfig::Dmpc(controller::DmpcTuning {
+                coordination: Coordination::Admm(controller::dmpc::AdmmSettings::default()),
+                ..controller::DmpcTuning::default()
+            }),
             "{name}"
         );
         assert_eq!(scenario.producer.mode, models::ProducerMode::Setpoint);

@@ -165,7 +165,8 @@ fn scale_scenarios_follow_spec_6_1() {
     }
 }
 
-/// `cmpc` is `dmpc` with `controller.kind` changed, and nothing else.
+/// `cmpc` is `dmpc` with `controller.kind` changed, and nothing else (but
+/// the DMPC's `tuning.coordination`, which CMPC has no use for).
 #[test]
 fn cmpc_scenarios_are_their_dmpc_scenarios_under_cmpc() {
     let mut pairs = vec![(
@@ -182,11 +183,11 @@ fn cmpc_scenarios_are_their_dmpc_scenarios_under_cmpc() {
         let mut value = json(&repo().join(&cmpc));
         assert_eq!(value["controller"]["kind"], "cmpc", "{cmpc}");
         value["controller"]["kind"] = serde_json::json!("dmpc");
-        assert_eq!(
-            value,
-            json(&repo().join(&dmpc)),
-            "{cmpc} is not {dmpc} under cmpc"
-        );
+        let mut dmpc_value = json(&repo().join(&dmpc));
+        if let Some(tuning) = dmpc_value["controller"]["tuning"].as_object_mut() {
+            tuning.remove("coordination");
+        }
+        assert_eq!(value, dmpc_value, "{cmpc} is not {dmpc} under cmpc");
     }
     let day = Scenario::load(&repo().join("scenarios/paper/cmpc-24h.json")).expect("cmpc-24h");
     assert_eq!(

@@ -14,8 +14,9 @@
 //! so r = 0 along the search; linear equalities that involve states (a
 //! network's couplings) can then move off, and the merit counts them.
 //!
-//! Stopping rule: at a feasible iterate (‖r‖∞ ≤ tol (1 + ‖x_0‖∞) and every
-//! linear equality within tol (1 + |b|)), a QP step of size
+//! Stopping rule: at a feasible iterate (‖r‖∞ ≤ tol (1 + ‖x_0‖∞), every
+//! linear equality within tol (1 + |b|), every bound and linear inequality
+//! within tol (1 + |bound|)), a QP step of size
 //! ‖Δ‖∞ ≤ tol (1 + ‖z̄‖∞) — a zero step certifies a KKT point, since the QP
 //! at z̄ is then stationary at z̄ with its multipliers — or a step the QP
 //! model says gains nothing (predicted decrease ≤ tol² (1 + |cost|): a
@@ -378,7 +379,8 @@ impl Sqp {
             let feasible = inf_norm(&r) <= settings.tolerance * scale_r
                 && coupled.iter().zip(&coupling).all(|(&row, v)| {
                     v.abs() <= settings.tolerance * (1.0 + horizon.equalities[row].rhs.abs())
-                });
+                })
+                && within_bounds(horizon, &z, settings.tolerance);
             let no_gain = solution.predicted_decrease
                 <= settings.tolerance * settings.tolerance * (1.0 + horizon.cost(&z).abs());
             if feasible && (step_norm <= settings.tolerance * (1.0 + inf_norm(&z)) || no_gain) {
@@ -396,11 +398,12 @@ impl Sqp {
                 horizon.cost(v)
                     + penalty
                         * (one_norm(&residual(horizon, dynamics, v))
-                            + one_norm(&equality_violations(horizon, &coupled, v)))
+                            + one_norm(&equality_violations(horizon, &coupled, v))
+                            + outside_bounds(horizon, v))
             };
             horizon.cost_gradient(&z, &mut grad);
             let slope: f64 = grad.iter().zip(&step).map(|(g, d)| g * d).sum::<f64>()
-                - penalty * (one_norm(&r) + one_norm(&coupling));
+                - penalty * (one_norm(&r) + one_norm(&coupling) + outside_bounds(horizon, &z));
             let merit0 = merit(&z);
             let mut alpha = 1.0;
             let mut trial: Vec<f64>;
@@ -437,4 +440,42 @@ impl Sqp {
             equality_multipliers,
         }
     }
+}
+
+/// How far `z` is outside the horizon's bounds and linear inequalities,
+/// summed (ℓ1); the QP step keeps them, so the merit counts them like the
+/// dynamics' residual.
+fn outside_bounds(horizon: &Horizon, z: &[f64]) -> f64 {
+    let bounds: f64 = z
+        .iter()
+        .zip(horizon.lower.iter().zip(&horizon.upper))
+        .map(|(v, (lo, hi))| (lo - v).max(0.0) + (v - hi).max(0.0))
+        .sum();
+    bounds
+        + horizon
+            .inequalities
+            .iter()
+            .map(|row| {
+                let value: f64 = row.terms.iter().map(|(j, a)| a * z[*j]).sum();
+                (value - row.rhs).max(0.0)
+            })
+            .sum::<f64>()
+}
+
+/// Whether `z` keeps the horizon's bounds and linear inequalities, each
+/// within `tol` (1 + |bound|): a start outside them is not a KKT point
+/// however little the QP step predicts to gain.
+fn within_bounds(horizon: &Horizon, z: &[f64], tol: f64) -> bool {
+    let bounds = z
+        .iter()
+        .zip(horizon.lower.iter().zip(&horizon.upper))
+        .all(|(v, (lo, hi))| {
+            (!lo.is_finite() || *v >= lo - tol * (1.0 + lo.abs()))
+                && (!hi.is_finite() || *v <= hi + tol * (1.0 + hi.abs()))
+        });
+    bounds
+        && horizon.inequalities.iter().all(|row| {
+            let value: f64 = row.terms.iter().map(|(j, a)| a * z[*j]).sum();
+            value <= row.rhs + tol * (1.0 + row.rhs.abs())
+        })
 }
