@@ -36,15 +36,17 @@ use crate::output::metrics::{self, BuildingSeries};
 use crate::output::plots::CoordinationPlotData;
 use crate::output::plots::{self, BuildingTrace, PlotData};
 use crate::output::{
-    ControllerHealth, CoordinationLog, CoordinationStep, CoordinationSummary, CsvLog, FolderError,
-    OutputError, OutputFolder, Progress, RunStatus, RunSummary, TimingSummary,
+    ControllerHealth, CoordinationLog, CoordinationStep, CoordinationSummary, CsvLog, OutputError,
+    OutputFolder, Progress, RunStatus, RunSummary, TimingSummary,
 };
-use crate::scenario::{BuiltController, Limits, Scenario, ScenarioError, DEFAULT_MAX_STEPS};
-use fmu_pack::PackageError;
+use crate::scenario::{BuiltController, Limits, Scenario, DEFAULT_MAX_STEPS};
 
+mod error;
 mod guard;
 mod record;
 mod wiring;
+
+pub use error::{Failure, RunError};
 
 use record::{draw_plots, Record};
 use wiring::{check_decision, Wiring};
@@ -79,173 +81,6 @@ pub struct RunOptions {
 
 /// The diagnostics [`RunOptions::cmpc_gap`] adds to `results.csv`.
 const CMPC_GAP_COLUMNS: [&str; 2] = ["cmpc_gap", "cmpc_status"];
-
-/// Why a run failed.
-#[derive(Debug, thiserror::Error)]
-pub enum RunError {
-    /// The scenario cannot be loaded (nothing was written).
-    #[error(transparent)]
-    Scenario(#[from] ScenarioError),
-    /// `--cmpc-gap` was asked for a controller that is not DMPC.
-    #[error("the CMPC gap compares a DMPC plan with CMPC; the scenario's controller is `{controller}`, not `dmpc`")]
-    CmpcGap {
-        /// The scenario's controller.
-        controller: String,
-    },
-    /// The output directory cannot be created.
-    #[error("cannot create the output directory {}", path.display())]
-    OutDir {
-        /// The directory.
-        path: PathBuf,
-        /// The operating system's reason.
-        source: std::io::Error,
-    },
-    /// The output directory is held by another run, or cannot be prepared
-    /// (nothing was written).
-    #[error(transparent)]
-    Folder(#[from] FolderError),
-    /// A signal stopped the run at a communication point; what ran is kept.
-    #[error(
-        "interrupted by {} after {steps_done} of {steps} steps; the results up to then are in {}",
-        interrupt::signal_name(*signal),
-        out_dir.display()
-    )]
-    Interrupted {
-        /// The output directory.
-        out_dir: PathBuf,
-        /// Steps taken.
-        steps_done: usize,
-        /// Steps of the scenario.
-        steps: usize,
-        /// The signal's number.
-        signal: i32,
-    },
-    /// The run started and stopped at an error; what ran is kept.
-    #[error(
-        "the run stopped after {steps_done} of {steps} steps; the results up to then are in {}",
-        out_dir.display()
-    )]
-    Failed {
-        /// The output directory.
-        out_dir: PathBuf,
-        /// Steps taken.
-        steps_done: usize,
-        /// Steps of the scenario.
-        steps: usize,
-        /// What stopped it.
-        #[source]
-        cause: Box<Failure>,
-    },
-}
-
-/// What stopped a run that had started.
-#[derive(Debug, thiserror::Error)]
-pub enum Failure {
-    /// The plant FMU could not be packed.
-    #[error("cannot pack the plant FMU")]
-    Package(#[from] PackageError),
-    /// No temporary directory for the packed FMU.
-    #[error("cannot create a temporary directory for the plant FMU")]
-    TempDir(#[source] std::io::Error),
-    /// An FMI call failed.
-    #[error("{context}")]
-    Fmi {
-        /// What the master was doing.
-        context: String,
-        /// The importer's error, with the FMU's log lines.
-        #[source]
-        source: FmiError,
-    },
-    /// The FMU lacks a variable the master needs.
-    #[error("the FMU {} has no {expected} `{name}`", fmu.display())]
-    Variable {
-        /// The FMU.
-        fmu: PathBuf,
-        /// The variable's name.
-        name: String,
-        /// What kind of variable was expected.
-        expected: String,
-    },
-    /// The controller could not decide.
-    #[error("controller `{controller}` failed at t = {} s", Num(*time_s))]
-    Controller {
-        /// Its name.
-        controller: String,
-        /// t_k [s].
-        time_s: f64,
-        /// Why.
-        #[source]
-        source: ControllerError,
-    },
-    /// The controller panicked (a bug in it): the run stops as failed.
-    #[error("controller `{controller}` panicked at t = {} s: {message}", Num(*time_s))]
-    ControllerPanic {
-        /// Its name.
-        controller: String,
-        /// t_k [s].
-        time_s: f64,
-        /// The panic's message.
-        message: String,
-    },
-    /// The master itself panicked (a bug): the run stops as failed.
-    #[error("internal error after {steps_done} steps: {message}")]
-    Panic {
-        /// Steps taken before.
-        steps_done: usize,
-        /// The panic's message.
-        message: String,
-    },
-    /// A signal asked the run to stop.
-    #[error(
-        "interrupted by {} at t = {} s",
-        interrupt::signal_name(*signal),
-        Num(*time_s)
-    )]
-    Interrupted {
-        /// The signal's number.
-        signal: i32,
-        /// t_k [s] of the last row written.
-        time_s: f64,
-    },
-    /// The plant FMU ended the simulation early; not an error: the run
-    /// ends with [`RunStatus::TerminatedEarly`].
-    #[error(
-        "the plant FMU ended the simulation at t = {} s, after {steps_done} of {steps} steps \
-         (fmi2DoStep({}, {}) returned fmi2Discard with fmi2Terminated)",
-        Num(*time_s), Num(*step_from_s), Num(*step_s)
-    )]
-    PlantTerminated {
-        /// The time the plant reached (`fmi2LastSuccessfulTime`) [s].
-        time_s: f64,
-        /// The step it ended in: t_k and T_s [s].
-        step_from_s: f64,
-        /// T_s [s].
-        step_s: f64,
-        /// Whole steps taken.
-        steps_done: usize,
-        /// Steps of the scenario.
-        steps: usize,
-    },
-    /// The controller's decision cannot be applied.
-    #[error(
-        "controller `{controller}` at t = {} s: {what}; the decision was not applied",
-        Num(*time_s)
-    )]
-    Decision {
-        /// Its name.
-        controller: String,
-        /// t_k [s].
-        time_s: f64,
-        /// What is wrong.
-        what: String,
-    },
-    /// The CMPC oracle of `--cmpc-gap` cannot be set up.
-    #[error("cannot set up the CMPC oracle")]
-    Oracle(#[source] ControllerError),
-    /// An output could not be written.
-    #[error(transparent)]
-    Output(#[from] OutputError),
-}
 
 /// Writes the problems of step `k` as `DIR/instances/step-<k>-<label>.json`.
 fn dump_problems(out_dir: &Path, k: usize, problems: Vec<(String, String)>) -> Result<(), Failure> {
@@ -711,68 +546,4 @@ fn collect_warnings(instance: &mut Instance, t: f64, record: &mut Record, progre
 }
 
 #[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn the_default_directory_is_named_after_the_scenario() {
-        assert_eq!(
-            default_out_dir(Path::new("scenarios/open-loop/24h.json")),
-            Path::new("out/24h")
-        );
-    }
-
-    #[test]
-    fn a_nan_or_a_wrong_length_never_reaches_the_plant() {
-        let inputs: Vec<String> = [
-            "HP.T_supply_set",
-            "HP.m_flow_set",
-            "A.m_flow_set",
-            "B.m_flow_set",
-        ]
-        .map(str::to_owned)
-        .to_vec();
-        let good = Decision {
-            supply_temp_set_k: 343.15,
-            producer_flow_set_kg_s: 15.0,
-            flow_requests_kg_s: vec![1.0, 2.0],
-            diagnostics: vec![f64::NAN],
-            health: controller::DecisionHealth::default(),
-        };
-        assert_eq!(check_decision(&good, &inputs, 1), Ok(()));
-        let nan = Decision {
-            flow_requests_kg_s: vec![1.0, f64::NAN],
-            ..good.clone()
-        };
-        let err = check_decision(&nan, &inputs, 1).expect_err("NaN");
-        assert!(err.contains("B.m_flow_set = NaN"), "{err}");
-        let infinite = Decision {
-            supply_temp_set_k: f64::INFINITY,
-            ..good.clone()
-        };
-        assert!(check_decision(&infinite, &inputs, 1)
-            .expect_err("inf")
-            .contains("HP.T_supply_set"));
-        let short = Decision {
-            flow_requests_kg_s: vec![1.0],
-            ..good.clone()
-        };
-        assert!(check_decision(&short, &inputs, 1)
-            .expect_err("length")
-            .contains("1 flow requests for 2 buildings"));
-        assert!(check_decision(&good, &inputs, 0)
-            .expect_err("diagnostics")
-            .contains("diagnostics"));
-    }
-
-    #[test]
-    fn an_error_chain_lists_every_source() {
-        let io = std::io::Error::other("disk full");
-        let e = OutputError::Io {
-            path: PathBuf::from("x.csv"),
-            source: io,
-        };
-        let failure = Failure::Output(e);
-        assert_eq!(error_chain(&failure), "cannot write x.csv: disk full");
-    }
-}
+mod tests;
