@@ -1,7 +1,7 @@
 //! DMPC at scale (SPEC §6.3) under the default coordination (ALADIN): the
 //! scale scenarios `line-10` and `line-30` (10 h, SPEC §6.1) with the CMPC
 //! oracle of every step (`--cmpc-gap`), `line-10` on one and on two
-//! threads, byte for byte, and its closed loop against CMPC's.
+//! threads, byte for byte, and their closed loops against CMPC's.
 
 use std::collections::HashMap;
 use std::fs;
@@ -70,7 +70,7 @@ fn figures(out: &Path) -> Figures {
 /// What SPEC §6.3 asks of the coordination at every N: within 1 % of the
 /// centralized optimum on 95 % of the steps after the first hour, at most
 /// 30 rounds on any step and at most `mean_rounds` on average after the
-/// first hour (issue 11: 10; measured 3.3 at N = 10 and 10.3 at N = 30,
+/// first hour (issue 11: 10; measured 3.3 at N = 10 and 10.7 at N = 30,
 /// whose bound has that margin).
 fn check(name: &str, f: &Figures, mean_rounds: f64) {
     eprintln!(
@@ -108,10 +108,14 @@ fn line_10_reaches_the_centralized_optimum_on_any_thread_count() {
     assert!(coordination(&one) == coordination(&two));
     check("line-10", &figures(&one), 10.0);
 
-    // Closed loop: the worst building's discomfort within 5 % of the CMPC
-    // run of the same scenario.
-    let cmpc = tmp.path().join("cmpc");
-    let scenario = repo().join("scenarios/scale/cmpc-line-10.json");
+    as_good_as_cmpc("line-10", &one, tmp.path());
+}
+
+/// Closed loop: the worst building's discomfort of the DMPC run in `dmpc`
+/// within 5 % of the CMPC run of the same scenario (run into `dir`).
+fn as_good_as_cmpc(name: &str, dmpc: &Path, dir: &Path) {
+    let cmpc = dir.join("cmpc");
+    let scenario = repo().join(format!("scenarios/scale/cmpc-{name}.json"));
     let output = dhn(&[
         "run",
         scenario.to_str().expect("utf-8"),
@@ -128,17 +132,19 @@ fn line_10_reaches_the_centralized_optimum_on_any_thread_count() {
             .as_f64()
             .expect("discomfort")
     };
-    let (dmpc, centralized) = (worst(&one), worst(&cmpc));
-    eprintln!("line-10: worst discomfort DMPC {dmpc} K h, CMPC {centralized} K h");
+    let (dmpc, centralized) = (worst(dmpc), worst(&cmpc));
+    eprintln!("{name}: worst discomfort DMPC {dmpc} K h, CMPC {centralized} K h");
     assert!(
         dmpc <= 1.05 * centralized,
-        "worst discomfort DMPC {dmpc} K h, CMPC {centralized} K h"
+        "{name}: worst discomfort DMPC {dmpc} K h, CMPC {centralized} K h"
     );
 }
 
 #[test]
 fn line_30_reaches_the_centralized_optimum() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    run("line-30", 2, tmp.path());
-    check("line-30", &figures(tmp.path()), 11.0);
+    let out = tmp.path().join("dmpc");
+    run("line-30", 2, &out);
+    check("line-30", &figures(&out), 11.0);
+    as_good_as_cmpc("line-30", &out, tmp.path());
 }
