@@ -284,9 +284,10 @@ impl Coordinator for Aladin {
         ];
         // Floats a round sends along one edge: λ and the coupled quantities
         // (4K each), and per sweep the elimination block and vector up and
-        // the change down (4K × 4K, 4K, 4K) and the active-set flag.
+        // the change down (4K × 4K, 4K, 4K) and the interior point's two
+        // scalars (the complementarity's sum up, the step length down).
         let m = (4 * steps) as f64;
-        let bytes = |sweeps: usize| 8.0 * (2.0 * m + sweeps as f64 * (m * m + 2.0 * m + 1.0));
+        let bytes = |sweeps: usize| 8.0 * (2.0 * m + sweeps as f64 * (m * m + 2.0 * m + 2.0));
         let mut rounds = Vec::new();
         let mut work = SubproblemWork::new(n);
         let mut termination = CoordinationTermination::RoundLimit;
