@@ -442,40 +442,36 @@ impl Sqp {
     }
 }
 
+/// How far `z` is outside each of the horizon's bounds, with the bound:
+/// (excess ≥ 0, bound).
+fn bound_excess<'a>(horizon: &'a Horizon, z: &'a [f64]) -> impl Iterator<Item = (f64, f64)> + 'a {
+    z.iter()
+        .zip(horizon.lower.iter().zip(&horizon.upper))
+        .flat_map(|(v, (lo, hi))| [((lo - v).max(0.0), *lo), ((v - hi).max(0.0), *hi)])
+}
+
+/// How far `z` is outside each of the horizon's linear inequalities, with
+/// its right-hand side: (excess ≥ 0, rhs).
+fn row_excess<'a>(horizon: &'a Horizon, z: &'a [f64]) -> impl Iterator<Item = (f64, f64)> + 'a {
+    horizon.inequalities.iter().map(|row| {
+        let value: f64 = row.terms.iter().map(|(j, a)| a * z[*j]).sum();
+        ((value - row.rhs).max(0.0), row.rhs)
+    })
+}
+
 /// How far `z` is outside the horizon's bounds and linear inequalities,
 /// summed (ℓ1); the QP step keeps them, so the merit counts them like the
 /// dynamics' residual.
 fn outside_bounds(horizon: &Horizon, z: &[f64]) -> f64 {
-    let bounds: f64 = z
-        .iter()
-        .zip(horizon.lower.iter().zip(&horizon.upper))
-        .map(|(v, (lo, hi))| (lo - v).max(0.0) + (v - hi).max(0.0))
-        .sum();
-    bounds
-        + horizon
-            .inequalities
-            .iter()
-            .map(|row| {
-                let value: f64 = row.terms.iter().map(|(j, a)| a * z[*j]).sum();
-                (value - row.rhs).max(0.0)
-            })
-            .sum::<f64>()
+    bound_excess(horizon, z).map(|(e, _)| e).sum::<f64>()
+        + row_excess(horizon, z).map(|(e, _)| e).sum::<f64>()
 }
 
 /// Whether `z` keeps the horizon's bounds and linear inequalities, each
 /// within `tol` (1 + |bound|): a start outside them is not a KKT point
 /// however little the QP step predicts to gain.
 fn within_bounds(horizon: &Horizon, z: &[f64], tol: f64) -> bool {
-    let bounds = z
-        .iter()
-        .zip(horizon.lower.iter().zip(&horizon.upper))
-        .all(|(v, (lo, hi))| {
-            (!lo.is_finite() || *v >= lo - tol * (1.0 + lo.abs()))
-                && (!hi.is_finite() || *v <= hi + tol * (1.0 + hi.abs()))
-        });
-    bounds
-        && horizon.inequalities.iter().all(|row| {
-            let value: f64 = row.terms.iter().map(|(j, a)| a * z[*j]).sum();
-            value <= row.rhs + tol * (1.0 + row.rhs.abs())
-        })
+    bound_excess(horizon, z)
+        .chain(row_excess(horizon, z))
+        .all(|(e, bound)| e <= tol * (1.0 + bound.abs()))
 }
