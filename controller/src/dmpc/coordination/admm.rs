@@ -344,8 +344,4 @@ impl Coordinator for Admm {
     fn shift(&mut self) {
         Admm::shift(self);
     }
-
-    fn duals(&self) -> &[Coupling] {
-        Admm::duals(self)
-    }
 }

@@ -1,5 +1,5 @@
 //! ALADIN (Houska, Frasch, Diehl, SIAM J. Optim. 2016) with the coupled
-//! step solved by an elimination sweep along the tree of buildings (SPEC
+//! step solved by an elimination sweep along the line of buildings (SPEC
 //! §6.3). One round:
 //!
 //! 1. **Local steps**, in parallel: every building i solves its own NLP
@@ -143,8 +143,7 @@ pub(super) const COLUMNS: [&str; 10] = [
     "bytes_per_edge",
 ];
 
-/// The coordinator: the edges' multipliers (carried from step to step) and
-/// the step size rule's state.
+/// The coordinator: the edges' multipliers, carried from step to step.
 #[derive(Debug, Clone)]
 pub struct Aladin {
     settings: AladinSettings,
@@ -370,7 +369,7 @@ impl Coordinator for Aladin {
                 // Back to the accepted local solutions, the step retaken
                 // with a larger σ.
                 let acc = accepted
-                    .take()
+                    .as_mut()
                     .expect("a rejection follows an accepted round");
                 sigma = (sigma * 10.0).max(self.settings.levenberg_start);
                 record[5] = 0.0;
@@ -386,15 +385,10 @@ impl Coordinator for Aladin {
                     agent.restore(s);
                 }
                 self.duals = acc.duals.clone();
-                let next = (acc.sens, acc.mismatch);
-                accepted = Some(Accepted {
-                    level: acc.level,
-                    solutions: acc.solutions,
-                    duals: acc.duals,
-                    sens: Vec::new(),
-                    mismatch: Vec::new(),
-                });
-                next
+                (
+                    std::mem::take(&mut acc.sens),
+                    std::mem::take(&mut acc.mismatch),
+                )
             } else {
                 if accepted.as_ref().is_some_and(|a| level < 0.25 * a.level) {
                     sigma = if sigma * 0.1 < self.settings.levenberg_start {
@@ -442,7 +436,7 @@ impl Coordinator for Aladin {
             record[9] = bytes(step.sweeps);
             rounds.push(record);
             for ((agent, s), du) in agents.iter_mut().zip(&sens).zip(&step.du) {
-                agent.take_step(s, du, 1.0);
+                agent.take_step(s, du);
             }
             self.duals = step.lambda;
             if let Some(acc) = accepted.as_mut() {
@@ -470,9 +464,5 @@ impl Coordinator for Aladin {
 
     fn shift(&mut self) {
         self.duals.iter_mut().for_each(Coupling::shift);
-    }
-
-    fn duals(&self) -> &[Coupling] {
-        &self.duals
     }
 }

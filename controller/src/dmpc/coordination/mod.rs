@@ -7,7 +7,7 @@
 //!   subproblems with augmented-Lagrangian terms, both variants.
 //! * [`Aladin`] — ALADIN (SPEC §6.3): parallel local solves with a
 //!   proximal term, then a coupled Newton step solved by an elimination
-//!   sweep along the tree of buildings, with neighbour-only messages.
+//!   sweep along the line of buildings, with neighbour-only messages.
 //!
 //! A method is chosen by `controller.tuning.coordination`
 //! ([`Coordination`]).
@@ -21,7 +21,7 @@ pub use aladin::{Aladin, AladinSettings};
 
 use serde::{Deserialize, Serialize};
 
-use super::subproblem::{Agent, AgentSolve, Coupling, LocalData};
+use super::subproblem::{Agent, AgentSolve, LocalData};
 use super::tuning::AdmmSettings;
 use crate::error::ControllerError;
 use crate::nmpc::{SqpSettings, Termination};
@@ -215,7 +215,4 @@ pub trait Coordinator: std::fmt::Debug + Send {
     /// Moves the carried state (multipliers, penalties) one step on (the
     /// warm start of the next decision).
     fn shift(&mut self);
-
-    /// The edges' multipliers λ of the coupling x_u − x_d = 0 (edge order).
-    fn duals(&self) -> &[Coupling];
 }

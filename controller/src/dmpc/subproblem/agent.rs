@@ -281,15 +281,15 @@ impl Agent {
         })
     }
 
-    /// Moves the plan by a step of its inputs `du` (its states by S du),
-    /// scaled by `alpha`, from its local solution, and makes that the new
-    /// center: ALADIN's z ← y + α Δy.
-    pub(crate) fn take_step(&mut self, sens: &Sensitivity, du: &DVector<f64>, alpha: f64) {
+    /// Moves the plan by a step of its inputs `du` (its states by S du)
+    /// from its local solution and makes that the new center: ALADIN's
+    /// z ← y + Δy.
+    pub(crate) fn take_step(&mut self, sens: &Sensitivity, du: &DVector<f64>) {
         let dx = &sens.s * du;
         let states = dx.len();
         let mut z = self.plan.clone();
         for (i, v) in z.iter_mut().enumerate() {
-            *v += alpha * if i < states { dx[i] } else { du[i - states] };
+            *v += if i < states { dx[i] } else { du[i - states] };
         }
         self.center = z;
     }
