@@ -5,7 +5,7 @@
 //! |---|---|
 //! | `time` | t_k of the decision [s] |
 //! | `round` | round at that step, from 1 |
-//! | … | the method's own values: ADMM's `r_T`, `r_m` (primal residuals ‖r‖₂ [K], [kg/s]), `s_T`, `s_m` (dual residuals), `delta_T`, `delta_m` (penalties); ALADIN's `r_T`, `r_m` (the local solutions' mismatch), `d_T`, `d_m` (their displacement from the centers), `alpha` (step), `regularized` (pivots convexified), `sqp_max` (most SQP iterations of a local step), `bytes_per_edge` (sent along one edge in the round) |
+//! | … | the method's own values: ADMM's `r_T`, `r_m` (primal residuals ‖r‖₂ [K], [kg/s]), `s_T`, `s_m` (dual residuals), `delta_T`, `delta_m` (penalties); ALADIN's `r_T`, `r_m` (the local solutions' mismatch), `s_T`, `s_m` (dual residuals ρ‖y − z‖), `sigma` (the coupled step's Levenberg term), `accepted` (0: rejected, the last accepted step retaken), `sweeps` (interior-point iterations of the coupled QP), `regularized` (pivots convexified), `sqp_max` (most SQP iterations of a local step), `bytes_per_edge` (sent along one edge in the round) |
 //!
 //! For ADMM the same rows are also written as `admm.csv` with an
 //! `iteration` column (the paper's name). Deterministic (no wall-clock

@@ -27,6 +27,7 @@ use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
+use controller::dmpc::Coordination;
 use controller::{termination_code, CentralizedProblem, ControllerError, Decision, Measurement};
 use models::{Num, Segment, StateLayout};
 
@@ -302,7 +303,7 @@ fn simulate(
             "round",
             &columns,
         )?);
-        if c.method() == "admm" {
+        if matches!(c, Coordination::Admm(_)) {
             logs.push(CoordinationLog::create(
                 &out_dir.join("admm.csv"),
                 "iteration",
