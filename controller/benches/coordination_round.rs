@@ -32,7 +32,7 @@ fn recorded(coordination: Coordination) -> Dmpc {
         x[l.at(i, Segment::Building)] = C + t;
         x[l.at(i, Segment::R)] = C + 30.0;
     }
-    x[l.bypass()] = C + 30.0;
+    x[l.bypass(0)] = C + 30.0;
     let mut ctrl = Dmpc::new(
         network,
         900.0,
@@ -50,6 +50,7 @@ fn recorded(coordination: Coordination) -> Dmpc {
         supply_temp_set_k: C + 50.0,
         producer_flow_set_kg_s: 15.0,
         flow_requests_kg_s: vec![0.0; 3],
+        bypass_flow_sets_kg_s: vec![0.0],
     };
     let mut stepper = Stepper::new();
     for k in 0..5 {
@@ -60,7 +61,7 @@ fn recorded(coordination: Coordination) -> Dmpc {
             supply_temp_k: q.supply_temp_k,
             producer_flow_kg_s: q.flows.producer_kg_s,
             user_flows_kg_s: q.flows.user_kg_s.clone(),
-            bypass_flow_kg_s: q.flows.bypass_kg_s,
+            bypass_flows_kg_s: q.flows.bypass_kg_s.clone(),
         };
         let d = ctrl.decide(&m).expect("decision");
         applied.supply_temp_set_k = d.supply_temp_set_k;

@@ -131,7 +131,7 @@ impl Dynamics for BuildingModel {
             user_kg_s: m_u,
             return_kg_s: 0.0,
             inlet: none,
-            next: none,
+            returns: &[none],
         };
         let r = self
             .coefficients

@@ -16,7 +16,7 @@
 //! oracle that tests ADMM: the centralized cost of a DMPC plan and a CMPC
 //! solve started from it.
 
-use models::Network;
+use models::{Network, Topology};
 use serde::{Deserialize, Serialize};
 
 use crate::building::termination_code;
@@ -77,6 +77,8 @@ impl Dynamics for NetworkModel {
 #[derive(Debug, Clone)]
 pub struct CentralizedProblem {
     problems: Vec<BuildingProblem>,
+    /// The edges the couplings join.
+    topology: Topology,
     x_offsets: Vec<usize>,
     u_offsets: Vec<usize>,
     steps: usize,
@@ -131,8 +133,9 @@ impl CentralizedProblem {
         tuning.validate()?;
         network.validate()?;
         positive("sample_time_s", sample_time_s)?;
+        let topology = network.topology()?;
         let problems: Vec<BuildingProblem> = (0..network.building_count())
-            .map(|i| BuildingProblem::new(network, i, sample_time_s, tuning))
+            .map(|i| BuildingProblem::new(network, &topology, i, sample_time_s, tuning))
             .collect();
         let blocks: Vec<(usize, usize)> = problems
             .iter()
@@ -154,6 +157,7 @@ impl CentralizedProblem {
             x_offsets: offsets(|p| p.role.state_count()),
             u_offsets: offsets(|p| p.role.input_count()),
             problems,
+            topology,
             steps: tuning.horizon_steps,
             sample_time_s,
         })
@@ -224,15 +228,16 @@ impl CentralizedProblem {
             h.inequalities.extend(inequalities);
             models.push(model);
         }
-        for e in 0..self.problems.len().saturating_sub(1) {
-            let ups = self.problems[e].coupling_indices(Side::Downstream);
-            let downs = self.problems[e + 1].coupling_indices(Side::Upstream);
+        for &(p, c) in self.topology.edges() {
+            let slot = self.topology.slot(c).unwrap_or(0);
+            let ups = self.problems[p].coupling_indices(Side::Downstream(slot));
+            let downs = self.problems[c].coupling_indices(Side::Upstream);
             for (up, down) in ups.iter().zip(&downs) {
                 for (a, b) in up.iter().zip(down) {
                     let row = LinearRow {
                         terms: vec![
-                            (self.global(&h, e, *a), 1.0),
-                            (self.global(&h, e + 1, *b), -1.0),
+                            (self.global(&h, p, *a), 1.0),
+                            (self.global(&h, c, *b), -1.0),
                         ],
                         rhs: 0.0,
                     };
@@ -473,7 +478,7 @@ impl Controller for Cmpc {
                 .map(|(p, z)| p.shifted(z))
                 .collect(),
             None => {
-                let starts = cold_starts(&locals, self.producer_applied);
+                let starts = cold_starts(&self.problem.topology, &locals, self.producer_applied);
                 problems
                     .iter()
                     .zip(&locals)

@@ -47,7 +47,7 @@ impl DecMpc {
         )?;
         let n = network.building_count();
         Ok(DecMpc {
-            layout: StateLayout::new(n),
+            layout: network.topology()?.state_layout(),
             sample_time_s,
             ambient_k,
             setpoints_k,

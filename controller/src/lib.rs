@@ -38,8 +38,8 @@ pub struct Measurement {
     /// t_k [s].
     pub time_s: f64,
     /// Every plant temperature in [`models::StateLayout`] order [K]: per
-    /// building F, S1, S2, b, S3, R; then the bypass; then the producer's
-    /// supply temperature lag.
+    /// building F, S1, S2, b, S3, R; then every leaf's bypass; then the
+    /// producer's supply temperature lag.
     pub temps_k: Vec<f64>,
     /// Supply temperature delivered by the producer [K].
     pub supply_temp_k: f64,
@@ -47,8 +47,9 @@ pub struct Measurement {
     pub producer_flow_kg_s: f64,
     /// User flow of every building [kg/s].
     pub user_flows_kg_s: Vec<f64>,
-    /// Bypass flow [kg/s].
-    pub bypass_flow_kg_s: f64,
+    /// Flow through every leaf's bypass, in [`models::Topology::leaves`]
+    /// order [kg/s].
+    pub bypass_flows_kg_s: Vec<f64>,
 }
 
 /// The moves applied over [t_k, t_k+1).

@@ -43,6 +43,7 @@ fn decmpc_starves_the_far_end_then_all_settle_below_18_c() {
             supply_temp_set_k: 323.15,
             producer_flow_set_kg_s: 15.0,
             flow_requests_kg_s: vec![0.0; 3],
+            bypass_flow_sets_kg_s: vec![0.0],
         };
         let q = plant.quantities(&x, &inputs_now);
         let m = Measurement {
@@ -51,11 +52,12 @@ fn decmpc_starves_the_far_end_then_all_settle_below_18_c() {
             supply_temp_k: q.supply_temp_k,
             producer_flow_kg_s: q.flows.producer_kg_s,
             user_flows_kg_s: q.flows.user_kg_s.clone(),
-            bypass_flow_kg_s: q.flows.bypass_kg_s,
+            bypass_flows_kg_s: q.flows.bypass_kg_s.clone(),
         };
         let d = ctrl.decide(&m).expect("decision");
         let u = Inputs {
             flow_requests_kg_s: d.flow_requests_kg_s.clone(),
+            bypass_flow_sets_kg_s: vec![0.0],
             ..inputs_now
         };
         if k == 0 {

@@ -59,7 +59,7 @@ fn closed_loop(
         x[l.at(i, Segment::Building)] = *t;
         x[l.at(i, Segment::R)] = C + 30.0;
     }
-    x[l.bypass()] = C + 30.0;
+    x[l.bypass(0)] = C + 30.0;
     let mut ctrl = Dmpc::new(
         network,
         TS,
@@ -81,6 +81,7 @@ fn closed_loop(
         supply_temp_set_k: C + 50.0,
         producer_flow_set_kg_s: 15.0,
         flow_requests_kg_s: vec![0.0; 3],
+        bypass_flow_sets_kg_s: vec![0.0],
     };
     let mut run = Run {
         building_k: vec![Vec::new(); 3],
@@ -103,7 +104,7 @@ fn closed_loop(
             supply_temp_k: q.supply_temp_k,
             producer_flow_kg_s: q.flows.producer_kg_s,
             user_flows_kg_s: q.flows.user_kg_s.clone(),
-            bypass_flow_kg_s: q.flows.bypass_kg_s,
+            bypass_flows_kg_s: q.flows.bypass_kg_s.clone(),
         };
         let d = ctrl.decide(&m).expect("decision");
         assert!(d.diagnostics.iter().all(|v| v.is_finite()), "{d:?}");
@@ -128,6 +129,7 @@ fn closed_loop(
             supply_temp_set_k: d.supply_temp_set_k,
             producer_flow_set_kg_s: d.producer_flow_set_kg_s,
             flow_requests_kg_s: d.flow_requests_kg_s.clone(),
+            bypass_flow_sets_kg_s: vec![0.0],
         };
         let q = plant.quantities(&x, &applied);
         if k == 0 {

@@ -27,7 +27,7 @@ fn run(buildings: usize) -> Vec<(f64, f64, controller::Decision)> {
     for i in 0..buildings {
         x[l.at(i, Segment::R)] = C + 30.0;
     }
-    x[l.bypass()] = C + 30.0;
+    x[l.bypass(0)] = C + 30.0;
     let mut ctrl = Dmpc::new(
         network,
         900.0,
@@ -42,6 +42,7 @@ fn run(buildings: usize) -> Vec<(f64, f64, controller::Decision)> {
         supply_temp_set_k: C + 50.0,
         producer_flow_set_kg_s: 15.0,
         flow_requests_kg_s: vec![0.0; buildings],
+        bypass_flow_sets_kg_s: vec![0.0],
     };
     let mut stepper = Stepper::new();
     let mut out = Vec::new();
@@ -53,7 +54,7 @@ fn run(buildings: usize) -> Vec<(f64, f64, controller::Decision)> {
             supply_temp_k: q.supply_temp_k,
             producer_flow_kg_s: q.flows.producer_kg_s,
             user_flows_kg_s: q.flows.user_kg_s.clone(),
-            bypass_flow_kg_s: q.flows.bypass_kg_s,
+            bypass_flows_kg_s: q.flows.bypass_kg_s.clone(),
         };
         let d = ctrl.decide(&m).expect("decision");
         // Rate limits against the previously applied set-points.

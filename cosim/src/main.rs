@@ -10,7 +10,8 @@
 //! [--input-interpolation linear|hold] [--max-steps N] [--start
 //! NAME=VALUE]... [--out FILE.csv]` runs any FMI 2.0 Co-Simulation FMU at
 //! a fixed step, like fmpy. `dhn network line --buildings N --out FILE
-//! [--template FILE]` writes the generated network `line-N` (SPEC §6.1).
+//! [--template FILE]` writes the generated network `line-N` (SPEC §6.1);
+//! `dhn network tree --depth D --branching B --out FILE` a full tree (§6.4).
 
 use std::io::Write as _;
 use std::path::PathBuf;
@@ -162,6 +163,25 @@ enum NetworkShape {
         #[arg(long, default_value = cosim::network::DEFAULT_TEMPLATE)]
         template: PathBuf,
     },
+    /// A full tree (SPEC §6.4): DEPTH levels, every building above the last
+    /// with BRANCHING children ((B^D − 1)/(B − 1) buildings: depth 4,
+    /// branching 3 gives 40), copies of the template's first building
+    /// listed and named in pre-order, each naming its parent; every leaf
+    /// gets the template's bypass, the producer 5 kg/s per building.
+    Tree {
+        /// Levels, from 1 (a lone building).
+        #[arg(long)]
+        depth: usize,
+        /// Children per building, from 1 (a line with explicit parents).
+        #[arg(long)]
+        branching: usize,
+        /// The network file to write, e.g. `scenarios/networks/tree-40.json`.
+        #[arg(long)]
+        out: PathBuf,
+        /// The template network, relative to the current directory.
+        #[arg(long, default_value = cosim::network::DEFAULT_TEMPLATE)]
+        template: PathBuf,
+    },
 }
 
 /// The exit status of a run a signal stopped: 128 + its number, as the
@@ -287,21 +307,32 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             );
             Ok(())
         }
-        Command::Network {
-            shape:
+        Command::Network { shape } => {
+            let (shape, out, template) = match shape {
                 NetworkShape::Line {
                     buildings,
                     out,
                     template,
-                },
-        } => {
-            let network = cosim::network::write_line(&template, buildings, &out)?;
+                } => (cosim::network::Shape::Line { buildings }, out, template),
+                NetworkShape::Tree {
+                    depth,
+                    branching,
+                    out,
+                    template,
+                } => (
+                    cosim::network::Shape::Tree { depth, branching },
+                    out,
+                    template,
+                ),
+            };
+            let network = cosim::network::write_generated(&template, shape, &out)?;
             let names = &network.buildings;
+            let leaves = network.topology().map_or(0, |t| t.leaves().len());
             println!(
-                "wrote {}: line-{} from {} (buildings {} … {}, producer limit {} kg/s)",
+                "wrote {}: {shape} from {} ({} buildings {} … {}, {leaves} leaves, producer limit {} kg/s)",
                 out.display(),
-                names.len(),
                 template.display(),
+                names.len(),
                 names.first().map_or("", |b| b.name.as_str()),
                 names.last().map_or("", |b| b.name.as_str()),
                 network.producer.max_flow_kg_s

@@ -1,5 +1,5 @@
-//! `dhn network line`: writes a generated network file (SPEC §6.1,
-//! [`models::generate::line`]) as pretty JSON.
+//! `dhn network line` and `dhn network tree`: write a generated network
+//! file (SPEC §6.1, §6.4, [`models::generate`]) as pretty JSON.
 //!
 //! The file is written next to its destination under a temporary name and
 //! renamed over it, so a reader never sees half a file and an existing one
@@ -28,12 +28,12 @@ pub enum NetworkError {
         source: Box<models::ModelError>,
     },
     /// The generator refused its arguments or produced an invalid network.
-    #[error("cannot generate line-{buildings} from {}", template.display())]
+    #[error("cannot generate {shape} from {}", template.display())]
     Generate {
         /// The template file.
         template: PathBuf,
-        /// The number of buildings asked for.
-        buildings: usize,
+        /// The shape asked for.
+        shape: Shape,
         /// Why.
         source: Box<models::ModelError>,
     },
@@ -47,20 +47,52 @@ pub enum NetworkError {
     },
 }
 
-/// Generates `line-N` from the template network file and writes it to
-/// `out` (replacing it); returns the network written.
-pub fn write_line(template: &Path, buildings: usize, out: &Path) -> Result<Network, NetworkError> {
+/// The shape of a generated network.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Shape {
+    /// `line-N` ([`models::generate::line`]).
+    Line {
+        /// N.
+        buildings: usize,
+    },
+    /// A full tree ([`models::generate::tree`]).
+    Tree {
+        /// Levels.
+        depth: usize,
+        /// Children of every building above the last level.
+        branching: usize,
+    },
+}
+
+impl std::fmt::Display for Shape {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match self {
+            Shape::Line { buildings } => write!(f, "line-{buildings}"),
+            Shape::Tree { depth, branching } => {
+                write!(f, "a tree of depth {depth} and branching {branching}")
+            }
+        }
+    }
+}
+
+/// Generates a network of this shape from the template network file and
+/// writes it to `out` (replacing it); returns the network written.
+pub fn write_generated(template: &Path, shape: Shape, out: &Path) -> Result<Network, NetworkError> {
     let template_network =
         Network::from_file(template).map_err(|source| NetworkError::Template {
             path: template.to_owned(),
             source: Box::new(source),
         })?;
-    let network = models::generate::line(&template_network, buildings).map_err(|source| {
-        NetworkError::Generate {
-            template: template.to_owned(),
-            buildings,
-            source: Box::new(source),
+    let generated = match shape {
+        Shape::Line { buildings } => models::generate::line(&template_network, buildings),
+        Shape::Tree { depth, branching } => {
+            models::generate::tree(&template_network, depth, branching)
         }
+    };
+    let network = generated.map_err(|source| NetworkError::Generate {
+        template: template.to_owned(),
+        shape,
+        source: Box::new(source),
     })?;
     let mut text = network.to_json();
     text.push('\n');
@@ -110,7 +142,8 @@ mod tests {
         let out = dir.path().join("nested").join("line.json");
         std::fs::create_dir_all(dir.path().join("nested")).expect("dir");
         std::fs::write(&out, "x".repeat(1_000_000)).expect("an old file");
-        let network = write_line(&paper_3(), 2, &out).expect("written");
+        let network =
+            write_generated(&paper_3(), Shape::Line { buildings: 2 }, &out).expect("written");
         let text = std::fs::read_to_string(&out).expect("the new file");
         assert_eq!(text, format!("{}\n", network.to_json()));
         assert_eq!(Network::from_json(&text).expect("a valid network"), network);
@@ -124,7 +157,8 @@ mod tests {
     #[test]
     fn a_directory_as_output_is_an_error_naming_it() {
         let dir = tempfile::tempdir().expect("temp dir");
-        let err = write_line(&paper_3(), 2, dir.path()).expect_err("a directory");
+        let err = write_generated(&paper_3(), Shape::Line { buildings: 2 }, dir.path())
+            .expect_err("a directory");
         let chain = format!("{:#}", anyhow::Error::from(err));
         assert!(chain.contains(&dir.path().display().to_string()), "{chain}");
         assert!(chain.contains("is a directory"), "{chain}");
@@ -134,7 +168,12 @@ mod tests {
     fn a_missing_template_is_named() {
         let dir = tempfile::tempdir().expect("temp dir");
         let missing = dir.path().join("nope.json");
-        let err = write_line(&missing, 2, &dir.path().join("out.json")).expect_err("missing");
+        let err = write_generated(
+            &missing,
+            Shape::Line { buildings: 2 },
+            &dir.path().join("out.json"),
+        )
+        .expect_err("missing");
         let chain = format!("{:#}", anyhow::Error::from(err));
         assert!(chain.contains("template network"), "{chain}");
         assert!(chain.contains("nope.json"), "{chain}");

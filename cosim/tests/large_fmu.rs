@@ -48,9 +48,10 @@ fn a_thousand_building_plant_loads_with_every_variable() {
     let inputs: Vec<&str> = md.inputs().iter().map(|v| v.name.as_str()).collect();
     assert_eq!(
         inputs.len(),
-        3 + BUILDINGS,
-        "T_amb, two producer set-points, a flow per building"
+        4 + BUILDINGS,
+        "T_amb, two producer set-points, a flow per building, the bypass's flow set-point"
     );
+    assert!(inputs.contains(&"bypass.m_flow_set"));
     for i in 1..=BUILDINGS {
         let b = format!("H{i:04}");
         let flow = md

@@ -60,6 +60,9 @@ pub enum PackageError {
         #[source]
         source: ModelError,
     },
+    /// The network handed over is not a valid network.
+    #[error("the network is not valid")]
+    InvalidNetwork(#[source] ModelError),
     /// No plant library where it was looked for.
     #[error(
         "the plant library {PLANT_LIBRARY_FILE} was not found (looked at {}); \
@@ -261,7 +264,7 @@ pub fn find_library() -> Result<PathBuf, PackageError> {
 /// `binaries/linux64/<id>.so`, `resources/network.json`.
 pub fn fmu_bytes(network: &Network, library: &[u8]) -> Result<Vec<u8>, PackageError> {
     let json = network.to_json();
-    let xml = model_description(network, &json);
+    let xml = model_description(network, &json).map_err(PackageError::InvalidNetwork)?;
     let file = SimpleFileOptions::default()
         .compression_method(CompressionMethod::Deflated)
         .last_modified_time(DateTime::default())

@@ -81,7 +81,10 @@ fn same_network_gives_identical_fmu_with_the_expected_entries() {
     assert!(xml.contains(&format!("guid=\"{}\"", packed.guid)));
     let network = models::Network::from_json(&json).expect("the shipped network loads");
     assert_eq!(network.to_json(), json, "the shipped network is canonical");
-    assert_eq!(xml, plant_fmu::model_description(&network, &json));
+    assert_eq!(
+        xml,
+        plant_fmu::model_description(&network, &json).expect("a valid network")
+    );
 }
 
 #[test]

@@ -378,6 +378,7 @@ mod tests {
             supply_temp_set_k: 343.15,
             producer_flow_set_kg_s: 15.0,
             flow_requests_kg_s: vec![first_request, 5.0, 3.0],
+            bypass_flow_sets_kg_s: vec![0.0],
         };
         let flows = plant.flows(&inputs);
         crate::step::generator(&plant, crate::Saturation::Free, &inputs, &flows)

@@ -1,5 +1,6 @@
-//! Generated networks (SPEC §6.1): `line-N`, a line of N identical
-//! buildings built from a template network (paper-3).
+//! Generated networks (SPEC §6.1, §6.4): `line-N`, a line of N identical
+//! buildings built from a template network (paper-3), and full trees
+//! ([`tree`]) of the same buildings.
 //!
 //! [`line`] keeps the numbers in one place, the template: every building is
 //! a copy of the template's first building (its pipes F, S1, S2, S3, R, its
@@ -64,6 +65,63 @@ pub fn line(template: &Network, buildings: usize) -> Result<Network, ModelError>
             &format!("a number of buildings from 1 to {MAX_LINE_BUILDINGS}"),
         ));
     }
+    copies(template, &vec![None; buildings])
+}
+
+/// A full tree of `depth` levels in which every building above the last
+/// level has `branching` children: (B^D − 1) / (B − 1) buildings (depth 4,
+/// branching 3: 40). Buildings are listed and named in pre-order (A is the
+/// root, B its first child, …), every one a copy of the template's first
+/// building with its `parent` named; the producer scales as for [`line`]
+/// (5 kg/s per building). Depth 1 is a lone building, branching 1 a line
+/// with explicit parents.
+///
+/// Errors: `depth` or `branching` 0, more than [`MAX_LINE_BUILDINGS`]
+/// buildings, and whatever [`line`] refuses of the template.
+pub fn tree(template: &Network, depth: usize, branching: usize) -> Result<Network, ModelError> {
+    if depth == 0 {
+        return Err(ModelError::invalid("depth", "0", "at least 1 level"));
+    }
+    if branching == 0 {
+        return Err(ModelError::invalid(
+            "branching",
+            "0",
+            "at least 1 child per building",
+        ));
+    }
+    let mut count: usize = 0;
+    let mut level: usize = 1;
+    for _ in 0..depth {
+        count = count.saturating_add(level);
+        level = level.saturating_mul(branching);
+    }
+    if count > MAX_LINE_BUILDINGS {
+        return Err(ModelError::invalid(
+            "depth",
+            &depth.to_string(),
+            &format!(
+                "a tree of at most {MAX_LINE_BUILDINGS} buildings (depth {depth} with branching {branching} has {count})"
+            ),
+        ));
+    }
+    // Pre-order: a building, then its children's subtrees.
+    let mut parents = Vec::with_capacity(count);
+    let mut stack = vec![(None, 1)];
+    while let Some((parent, at_level)) = stack.pop() {
+        let me = parents.len();
+        parents.push(parent);
+        if at_level < depth {
+            stack.extend((0..branching).map(|_| (Some(me), at_level + 1)));
+        }
+    }
+    copies(template, &parents)
+}
+
+/// Copies of the template's first building, named in spreadsheet order,
+/// with these parents (all `None`: a line without `parent` fields), and the
+/// producer scaled to 5 kg/s per building (see the module's documentation).
+fn copies(template: &Network, parents: &[Option<usize>]) -> Result<Network, ModelError> {
+    let buildings = parents.len();
     let Some(first) = template.buildings.first() else {
         return Err(ModelError::invalid(
             "template.buildings",
@@ -92,9 +150,13 @@ pub fn line(template: &Network, buildings: usize) -> Result<Network, ModelError>
     let network = Network {
         water: template.water,
         producer,
-        buildings: (0..buildings)
-            .map(|i| Building {
+        buildings: parents
+            .iter()
+            .enumerate()
+            .map(|(i, parent)| Building {
                 name: spreadsheet_name(i),
+                parent: parent.map(spreadsheet_name),
+                bypass: None,
                 ..first.clone()
             })
             .collect(),
@@ -107,6 +169,74 @@ pub fn line(template: &Network, buildings: usize) -> Result<Network, ModelError>
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn full_tree_is_listed_in_preorder() {
+        let template = line(&template_of(1), 1).expect("template");
+        let t = tree(&template, 4, 3).expect("a tree");
+        assert_eq!(t.building_count(), 40);
+        assert_eq!(t.producer.max_flow_kg_s, 200.0);
+        let topology = t.topology().expect("a tree");
+        let order: Vec<usize> = (0..40).collect();
+        assert_eq!(topology.preorder(), order.as_slice());
+        assert_eq!(topology.leaves().len(), 27);
+        assert_eq!(t.buildings[1].parent.as_deref(), Some("A"));
+        assert_eq!(topology.children(0).len(), 3);
+        assert!(tree(&template, 6, 3).is_err(), "364 buildings");
+        assert!(tree(&template, 0, 3).is_err());
+        let chain = tree(&template, 3, 1).expect("a line");
+        assert!(chain.topology().expect("a tree").is_line());
+    }
+
+    /// A network of `n` buildings to copy from (built field by field, not
+    /// read from a file).
+    fn template_of(n: usize) -> Network {
+        let pipe = |length_m: f64, diameter_m: f64| crate::Pipe {
+            length_m,
+            diameter_m,
+            heat_transfer_w_m2_k: 1.0,
+        };
+        let building = |i: usize| Building {
+            name: spreadsheet_name(i),
+            pipes: crate::BuildingPipes {
+                supply: pipe(100.0, 0.1),
+                service_supply: pipe(10.0, 0.05),
+                exchanger: pipe(10.0, 0.05),
+                service_return: pipe(10.0, 0.05),
+                ret: pipe(100.0, 0.1),
+            },
+            heat_capacity_j_k: 1e7,
+            envelope_area_m2: 500.0,
+            envelope_coefficient_w_m2_k: 1.0,
+            max_differential_pressure_pa: 1e5,
+            parent: None,
+            bypass: None,
+        };
+        Network {
+            water: crate::Water {
+                density_kg_m3: 1000.0,
+                specific_heat_j_kg_k: 4186.0,
+                friction_factor: 0.02,
+            },
+            producer: crate::Producer {
+                mode: crate::ProducerMode::Setpoint,
+                max_flow_kg_s: 15.0,
+                min_supply_temp_k: 313.15,
+                max_supply_temp_k: 363.15,
+                reactive: crate::ReactiveProducer {
+                    nominal_supply_temp_k: 343.15,
+                    return_temp_setpoint_k: 313.15,
+                    temp_gain: 1.0,
+                    time_constant_s: 600.0,
+                    nominal_flow_kg_s: 15.0,
+                    nominal_bypass_flow_kg_s: 1.5,
+                    flow_gain: 1.0,
+                },
+            },
+            buildings: (0..n).map(building).collect(),
+            bypass: pipe(10.0, 0.05),
+        }
+    }
 
     #[test]
     fn spreadsheet_names_count_in_bijective_base_26() {

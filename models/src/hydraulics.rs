@@ -1,7 +1,8 @@
-//! Hydraulics (SPEC §1.2 and the producer flow of §1.4): algebraic,
-//! instantaneous mass balances with upstream-first allocation.
+//! Hydraulics (SPEC §1.2, §6.4 and the producer flow of §1.4): algebraic,
+//! instantaneous mass balances with pre-order (upstream-first) allocation.
 
 use crate::network::{Building, Network, Pipe, ReactiveProducer, Water};
+use crate::topology::Topology;
 
 /// Pressure drop of a pipe at mass flow ṁ (Darcy–Weisbach):
 /// Δp = f · 8 L / (ρ π² D⁵) · ṁ² [Pa].
@@ -35,30 +36,75 @@ pub struct Flows {
     pub user_kg_s: Vec<f64>,
     /// Return main flow ṁ_R,i out of each building's return node.
     pub return_kg_s: Vec<f64>,
-    /// Bypass flow ṁ_B after the last building.
-    pub bypass_kg_s: f64,
+    /// Bypass flow ṁ_B of every leaf, in [`Topology::leaves`] order (one
+    /// for a line: after the last building).
+    pub bypass_kg_s: Vec<f64>,
 }
 
-/// Upstream-first allocation of the producer flow among the valve
-/// requests (SPEC §1.2). Requests are clamped to `[0, ṁ_U^max]` and to what
-/// is left in the main; NaN requests count as zero.
-pub fn allocate(producer_kg_s: f64, requests_kg_s: &[f64], max_user_kg_s: &[f64]) -> Flows {
-    let n = requests_kg_s.len();
-    let mut supply = Vec::with_capacity(n);
-    let mut user = Vec::with_capacity(n);
-    let mut avail = producer_kg_s.max(0.0);
-    for (request, max) in requests_kg_s.iter().zip(max_user_kg_s) {
-        supply.push(avail);
-        let taken = clamp_flow(*request, max.min(avail));
-        user.push(taken);
-        avail = (avail - taken).max(0.0);
+impl Flows {
+    /// The flow through all bypasses together, Σ ṁ_B [kg/s].
+    pub fn total_bypass_kg_s(&self) -> f64 {
+        self.bypass_kg_s.iter().sum()
     }
-    let bypass = avail;
+}
+
+/// Pre-order allocation of the producer flow among the valve requests and
+/// the leaves' bypass set-points (SPEC §1.2, §6.4). In pre-order, each
+/// user takes its request clamped to `[0, min(ṁ_U^max, what is left)]`, and
+/// each leaf's bypass then its set-point clamped to what is left; what
+/// remains at the end goes to the last leaf's bypass. NaN requests and
+/// set-points count as zero. `bypass_sets_kg_s` has one entry per leaf.
+///
+/// On a line this is the upstream-first allocation: the one bypass takes
+/// the remainder. ṁ_F of a building is what its subtree took; ṁ_R the sum
+/// of its own user flow, its bypass (a leaf) and its children's returns.
+pub fn allocate(
+    topology: &Topology,
+    producer_kg_s: f64,
+    requests_kg_s: &[f64],
+    max_user_kg_s: &[f64],
+    bypass_sets_kg_s: &[f64],
+) -> Flows {
+    let n = requests_kg_s.len();
+    let mut supply = vec![0.0; n];
+    let mut user = vec![0.0; n];
+    let mut bypass = vec![0.0; topology.leaves().len()];
+    // `left[k]`: what is left of the producer flow before the k-th
+    // building of the pre-order (`left[n]`: after the last).
+    let mut left = Vec::with_capacity(n + 1);
+    let mut avail = producer_kg_s.max(0.0);
+    for &i in topology.preorder() {
+        left.push(avail);
+        let taken = clamp_flow(requests_kg_s[i], max_user_kg_s[i].min(avail));
+        user[i] = taken;
+        avail = (avail - taken).max(0.0);
+        if let Some(j) = topology.leaf_index(i) {
+            let set = clamp_flow(bypass_sets_kg_s[j], avail);
+            bypass[j] = set;
+            avail = (avail - set).max(0.0);
+        }
+    }
+    left.push(avail);
+    if let Some(last) = bypass.last_mut() {
+        *last += avail;
+    }
+    for &i in topology.preorder() {
+        let entry = left[topology.position(i)];
+        // A subtree that runs to the end of the pre-order also takes the
+        // remainder: all that was left when it began.
+        supply[i] = if topology.holds_last_leaf(i) {
+            entry
+        } else {
+            (entry - left[topology.position(i) + topology.subtree(i).len()]).max(0.0)
+        };
+    }
     let mut ret = vec![0.0; n];
-    let mut downstream = bypass;
-    for i in (0..n).rev() {
-        downstream += user[i];
-        ret[i] = downstream;
+    for &i in topology.preorder().iter().rev() {
+        let mut downstream = topology.leaf_index(i).map_or(0.0, |j| bypass[j]);
+        for &c in topology.children(i) {
+            downstream += ret[c];
+        }
+        ret[i] = downstream + user[i];
     }
     Flows {
         producer_kg_s: producer_kg_s.max(0.0),

@@ -1,7 +1,9 @@
-//! Physics of a district heating network (SPEC §1): a heat producer feeding a
-//! line of buildings through supply and return mains.
+//! Physics of a district heating network (SPEC §1, §6.4): a heat producer
+//! feeding a tree of buildings (a line in the paper) through supply and
+//! return mains.
 //!
-//! * [`Network`] — the network as data, loaded from JSON and validated.
+//! * [`Network`] — the network as data, loaded from JSON and validated;
+//!   [`Topology`] — who feeds whom (parents, children, leaves, pre-order).
 //! * [`hydraulics`] — upstream-first flow allocation and ṁ_U^max (§1.2),
 //!   the reactive producer's flow (§1.4).
 //! * [`thermal`] — the mixed-volume heat balance every segment obeys (§1.3)
@@ -33,6 +35,7 @@ mod plant;
 mod step;
 mod structure;
 pub mod thermal;
+mod topology;
 
 pub use error::ModelError;
 pub use hydraulics::Flows;
@@ -47,3 +50,4 @@ pub use plant::{
 };
 pub use step::{StepReport, Stepper};
 pub use thermal::{Segment, StateLayout};
+pub use topology::Topology;

@@ -1,6 +1,7 @@
-//! The network as data (SPEC §1.1, §1.5): water properties, the producer,
-//! the buildings in supply order with their pipe segments, and the bypass of
-//! the last building. Loaded from JSON with serde and validated before use.
+//! The network as data (SPEC §1.1, §1.5, §6.4): water properties, the
+//! producer, the buildings with their pipe segments and their parents, and
+//! the bypass every leaf owns. Loaded from JSON with serde and validated
+//! before use.
 
 use std::path::Path;
 
@@ -10,6 +11,7 @@ use crate::error::ModelError;
 use crate::file::{read_bounded_text, MAX_NETWORK_FILE_BYTES};
 use crate::limits::ParamKind;
 use crate::number::shortest;
+use crate::topology::Topology;
 
 /// Offset between the Celsius and Kelvin scales.
 pub const CELSIUS_OFFSET_K: f64 = 273.15;
@@ -24,7 +26,8 @@ pub fn kelvin_to_celsius(temp_k: f64) -> f64 {
     temp_k - CELSIUS_OFFSET_K
 }
 
-/// A district heating network: a producer feeding a line of buildings.
+/// A district heating network: a producer feeding a tree of buildings (a
+/// line when no building names a parent).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Network {
@@ -32,9 +35,11 @@ pub struct Network {
     pub water: Water,
     /// The heat producer at the head of the line.
     pub producer: Producer,
-    /// The buildings in supply order (the first is next to the producer).
+    /// The buildings. Without any `parent` they form a line in file order
+    /// (the first is next to the producer); otherwise each names its parent.
     pub buildings: Vec<Building>,
-    /// The bypass pipe B that closes the loop after the last building.
+    /// The bypass pipe B that closes the loop after every leaf (a leaf may
+    /// override it with its own `bypass`).
     pub bypass: Pipe,
 }
 
@@ -167,6 +172,15 @@ pub struct Building {
     /// Maximum differential pressure Δp_max available over the service
     /// line [Pa] (limits ṁ_U through S2, SPEC §1.2).
     pub max_differential_pressure_pa: f64,
+    /// The building whose supply node feeds this one's F segment (SPEC
+    /// §6.4); absent for the root. A network in which no building names a
+    /// parent is a line in file order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub parent: Option<String>,
+    /// This leaf's own bypass pipe, instead of the network's `bypass`
+    /// (only a building without children owns a bypass).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bypass: Option<Pipe>,
 }
 
 impl Building {
@@ -218,6 +232,52 @@ impl Network {
     /// Index of the building with this name.
     pub fn building_index(&self, name: &str) -> Option<usize> {
         self.buildings.iter().position(|b| b.name == name)
+    }
+
+    /// Who feeds whom: the line in file order when no building names a
+    /// parent, otherwise the tree of the `parent` fields. Errors name the
+    /// building and the problem (an unknown parent, a cycle, no root or two
+    /// roots).
+    pub fn topology(&self) -> Result<Topology, ModelError> {
+        if self.buildings.iter().all(|b| b.parent.is_none()) {
+            return Ok(Topology::line(self.buildings.len()));
+        }
+        let parents = self
+            .buildings
+            .iter()
+            .enumerate()
+            .map(|(i, b)| {
+                b.parent
+                    .as_ref()
+                    .map(|name| {
+                        self.building_index(name).ok_or_else(|| {
+                            ModelError::invalid(
+                                &format!("buildings[{i}].parent"),
+                                &format!("{name:?}"),
+                                "the name of a building of this network",
+                            )
+                        })
+                    })
+                    .transpose()
+            })
+            .collect::<Result<Vec<_>, _>>()?;
+        Topology::from_parents(&parents)
+    }
+
+    /// The prefix of the FMU variables of bypass `j` (in
+    /// [`Topology::leaves`] order): `bypass` on a line (the paper's names),
+    /// `<leaf>.bypass` on a tree (SPEC §6.4).
+    pub fn bypass_prefix(&self, topology: &Topology, j: usize) -> String {
+        if topology.is_line() {
+            "bypass".to_owned()
+        } else {
+            format!("{}.bypass", self.buildings[topology.leaves()[j]].name)
+        }
+    }
+
+    /// The bypass pipe of building `leaf`: its own, or the network's.
+    pub fn bypass_of(&self, leaf: usize) -> &Pipe {
+        self.buildings[leaf].bypass.as_ref().unwrap_or(&self.bypass)
     }
 
     /// Checks every value against its plausible range
@@ -315,6 +375,19 @@ impl Network {
                 ));
             }
             b.validate(&at)?;
+        }
+        let topology = self.topology()?;
+        for (i, b) in self.buildings.iter().enumerate() {
+            if let Some(pipe) = &b.bypass {
+                if !topology.is_leaf(i) {
+                    return Err(ModelError::invalid(
+                        &format!("buildings[{i}].bypass"),
+                        "a pipe",
+                        "no bypass: only a building without children owns one",
+                    ));
+                }
+                validate_pipe(&format!("buildings[{i}].bypass"), pipe)?;
+            }
         }
         Ok(())
     }

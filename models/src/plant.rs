@@ -5,6 +5,7 @@ use crate::error::ModelError;
 use crate::hydraulics::{allocate, max_user_flows_kg_s, reactive_producer_flow_kg_s, Flows};
 use crate::network::{Building, Network, Pipe, ProducerMode, Water};
 use crate::thermal::{Inflow, Segment, StateLayout, ThermalMass, Volume};
+use crate::topology::Topology;
 
 /// What the plant receives from outside, held over a step.
 #[derive(Debug, Clone, PartialEq)]
@@ -17,12 +18,15 @@ pub struct Inputs {
     pub producer_flow_set_kg_s: f64,
     /// Valve flow request ṁ_U,i^req of every building [kg/s].
     pub flow_requests_kg_s: Vec<f64>,
+    /// Flow set-point of every leaf's bypass [kg/s], in
+    /// [`crate::Topology::leaves`] order (one for a line; 0 by default).
+    pub bypass_flow_sets_kg_s: Vec<f64>,
 }
 
 impl Inputs {
-    /// Checks that every input is a finite number and that there is one
-    /// request per building.
-    pub fn validate(&self, buildings: usize) -> Result<(), ModelError> {
+    /// Checks that every input is a finite number, that there is one
+    /// request per building and one bypass set-point per leaf.
+    pub fn validate(&self, buildings: usize, leaves: usize) -> Result<(), ModelError> {
         let finite = |name: &str, value: f64| {
             if value.is_finite() {
                 Ok(())
@@ -46,6 +50,16 @@ impl Inputs {
         }
         for (i, r) in self.flow_requests_kg_s.iter().enumerate() {
             finite(&format!("flow request of building {i}"), *r)?;
+        }
+        if self.bypass_flow_sets_kg_s.len() != leaves {
+            return Err(ModelError::BadInput {
+                name: "bypass flow set-points".to_owned(),
+                value: self.bypass_flow_sets_kg_s.len().to_string(),
+                expected: format!("{leaves} set-points, one per leaf"),
+            });
+        }
+        for (j, r) in self.bypass_flow_sets_kg_s.iter().enumerate() {
+            finite(&format!("flow set-point of bypass {j}"), *r)?;
         }
         Ok(())
     }
@@ -115,17 +129,19 @@ impl SegmentTemps {
 /// satisfy the mass balances, in a distributed controller's subproblem the
 /// coupling copies are independent variables.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct BuildingFlows {
+pub struct BuildingFlows<'a> {
     /// Flow through the supply segment F (its outflow).
     pub supply_kg_s: f64,
     /// User flow through S1, S2, S3.
     pub user_kg_s: f64,
     /// Flow out of the return segment R.
     pub return_kg_s: f64,
-    /// The stream entering F (from the predecessor or the producer).
+    /// The stream entering F (from the parent's supply node or the
+    /// producer).
     pub inlet: Inflow,
-    /// The return stream entering R from the successor (or the bypass).
-    pub next: Inflow,
+    /// The streams entering R besides the building's own S3 flow: each
+    /// child's return in order, or a leaf's bypass (SPEC §6.4).
+    pub returns: &'a [Inflow],
 }
 
 impl BuildingCoefficients {
@@ -152,7 +168,7 @@ impl BuildingCoefficients {
         &self,
         specific_heat_j_kg_k: f64,
         t: &SegmentTemps,
-        m: &BuildingFlows,
+        m: &BuildingFlows<'_>,
         ambient_k: f64,
     ) -> SegmentTemps {
         let cp = specific_heat_j_kg_k;
@@ -192,7 +208,7 @@ impl BuildingCoefficients {
             ),
             return_k: self.ret.rate(
                 cp,
-                &[user(t.service_return_k), m.next],
+                std::iter::once(&user(t.service_return_k)).chain(m.returns),
                 m.return_kg_s,
                 t.return_k,
                 ambient_k,
@@ -224,8 +240,10 @@ pub struct Plant {
     network: Network,
     mode: ProducerMode,
     layout: StateLayout,
+    topology: Topology,
     coefficients: Vec<BuildingCoefficients>,
-    bypass: Volume,
+    /// One per leaf, in leaf order.
+    bypasses: Vec<Volume>,
     max_user_kg_s: Vec<f64>,
 }
 
@@ -234,6 +252,7 @@ impl Plant {
     /// producer mode.
     pub fn new(network: Network) -> Result<Self, ModelError> {
         network.validate()?;
+        let topology = network.topology()?;
         let coefficients = network
             .buildings
             .iter()
@@ -241,8 +260,13 @@ impl Plant {
             .collect();
         Ok(Plant {
             mode: network.producer.mode,
-            layout: StateLayout::new(network.building_count()),
-            bypass: Volume::of_pipe(&network.water, &network.bypass),
+            layout: StateLayout::with_leaves(network.building_count(), topology.leaves().len()),
+            bypasses: topology
+                .leaves()
+                .iter()
+                .map(|&leaf| Volume::of_pipe(&network.water, network.bypass_of(leaf)))
+                .collect(),
+            topology,
             max_user_kg_s: max_user_flows_kg_s(&network),
             coefficients,
             network,
@@ -259,9 +283,14 @@ impl Plant {
         self.mode
     }
 
-    /// The state layout (6 N + 2 temperatures).
+    /// The state layout (6 N + L + 1 temperatures).
     pub fn layout(&self) -> StateLayout {
         self.layout
+    }
+
+    /// Who feeds whom.
+    pub fn topology(&self) -> &Topology {
+        &self.topology
     }
 
     /// Coefficients of building `i`.
@@ -306,7 +335,13 @@ impl Plant {
                 &self.max_user_kg_s,
             ),
         };
-        allocate(producer, &inputs.flow_requests_kg_s, &self.max_user_kg_s)
+        allocate(
+            &self.topology,
+            producer,
+            &inputs.flow_requests_kg_s,
+            &self.max_user_kg_s,
+            &inputs.bypass_flow_sets_kg_s,
+        )
     }
 
     /// The reactive producer's unclamped supply command
@@ -314,7 +349,8 @@ impl Plant {
     fn raw_command_k(&self, x: &[f64]) -> f64 {
         let r = &self.network.producer.reactive;
         r.nominal_supply_temp_k
-            + r.temp_gain * (r.return_temp_setpoint_k - x[self.layout.at(0, Segment::R)])
+            + r.temp_gain
+                * (r.return_temp_setpoint_k - x[self.layout.at(self.topology.root(), Segment::R)])
     }
 
     /// The saturation regime of the reactive producer at state `x`
@@ -382,20 +418,29 @@ impl Plant {
         let cp = self.network.water.specific_heat_j_kg_k;
         let amb = inputs.ambient_temp_k;
         let l = self.layout;
-        let n = l.buildings();
+        let topology = &self.topology;
         let t = |i: usize, s: Segment| x[l.at(i, s)];
         let inflow = |m: f64, temp: f64| Inflow {
             mass_flow_kg_s: m,
             temp_k: temp,
         };
 
-        let mut inlet_k = self.supply_temp_k(x, inputs);
-        for i in 0..n {
-            let (m_next, t_next) = if i + 1 < n {
-                (flows.return_kg_s[i + 1], t(i + 1, Segment::R))
-            } else {
-                (flows.bypass_kg_s, x[l.bypass()])
-            };
+        let supply_temp_k = self.supply_temp_k(x, inputs);
+        let mut returns = Vec::new();
+        for i in 0..l.buildings() {
+            let inlet_k = topology
+                .parent(i)
+                .map_or(supply_temp_k, |p| t(p, Segment::F));
+            returns.clear();
+            match topology.leaf_index(i) {
+                Some(j) => returns.push(inflow(flows.bypass_kg_s[j], x[l.bypass(j)])),
+                None => returns.extend(
+                    topology
+                        .children(i)
+                        .iter()
+                        .map(|&c| inflow(flows.return_kg_s[c], t(c, Segment::R))),
+                ),
+            }
             let temps = SegmentTemps {
                 supply_k: t(i, Segment::F),
                 service_supply_k: t(i, Segment::S1),
@@ -409,19 +454,23 @@ impl Plant {
                 user_kg_s: flows.user_kg_s[i],
                 return_kg_s: flows.return_kg_s[i],
                 inlet: inflow(flows.supply_kg_s[i], inlet_k),
-                next: inflow(m_next, t_next),
+                returns: &returns,
             };
             let rates = self.coefficients[i].rates(cp, &temps, &flows_i, amb);
             for (seg, rate) in Segment::ALL.iter().zip(rates.as_array()) {
                 dx[l.at(i, *seg)] = rate;
             }
-            inlet_k = temps.supply_k;
         }
-        let m_b = flows.bypass_kg_s;
-        let last_f = t(n - 1, Segment::F);
-        dx[l.bypass()] = self
-            .bypass
-            .rate(cp, &[inflow(m_b, last_f)], m_b, x[l.bypass()], amb);
+        for (j, (&leaf, bypass)) in topology.leaves().iter().zip(&self.bypasses).enumerate() {
+            let m_b = flows.bypass_kg_s[j];
+            dx[l.bypass(j)] = bypass.rate(
+                cp,
+                &[inflow(m_b, t(leaf, Segment::F))],
+                m_b,
+                x[l.bypass(j)],
+                amb,
+            );
+        }
 
         let lag = l.producer_lag();
         dx[lag] = match self.mode {
@@ -445,7 +494,8 @@ impl Plant {
         let amb = inputs.ambient_temp_k;
         let l = self.layout;
         let supply_temp_k = self.supply_temp_k(x, inputs);
-        let return_temp_k = x[l.at(0, Segment::R)];
+        let root = self.topology.root();
+        let return_temp_k = x[l.at(root, Segment::R)];
         let building_heat_w = (0..l.buildings())
             .map(|i| {
                 self.coefficients[i]
@@ -453,7 +503,10 @@ impl Plant {
                     .exchange_w(x[l.at(i, Segment::S2)], x[l.at(i, Segment::Building)])
             })
             .collect();
-        let mut loss_w = self.bypass.exchange_w(x[l.bypass()], amb);
+        let mut loss_w = 0.0;
+        for (j, bypass) in self.bypasses.iter().enumerate() {
+            loss_w += bypass.exchange_w(x[l.bypass(j)], amb);
+        }
         for (i, c) in self.coefficients.iter().enumerate() {
             loss_w += c.supply.exchange_w(x[l.at(i, Segment::F)], amb)
                 + c.service_supply.exchange_w(x[l.at(i, Segment::S1)], amb)
@@ -462,7 +515,7 @@ impl Plant {
         }
         Quantities {
             producer_heat_w: flows.producer_kg_s * cp * supply_temp_k
-                - flows.return_kg_s[0] * cp * return_temp_k,
+                - flows.return_kg_s[root] * cp * return_temp_k,
             supply_temp_k,
             return_temp_k,
             building_heat_w,
@@ -475,7 +528,10 @@ impl Plant {
     /// balance's store: buildings and the producer lag excluded).
     pub fn stored_heat_j(&self, x: &[f64]) -> f64 {
         let l = self.layout;
-        let mut stored = self.bypass.heat_capacity_j_k * x[l.bypass()];
+        let mut stored = 0.0;
+        for (j, bypass) in self.bypasses.iter().enumerate() {
+            stored += bypass.heat_capacity_j_k * x[l.bypass(j)];
+        }
         for (i, c) in self.coefficients.iter().enumerate() {
             stored += c.supply.heat_capacity_j_k * x[l.at(i, Segment::F)]
                 + c.service_supply.heat_capacity_j_k * x[l.at(i, Segment::S1)]

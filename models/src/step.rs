@@ -90,7 +90,7 @@ impl Stepper {
                 expected: "a finite number of seconds >= 0".to_owned(),
             });
         }
-        inputs.validate(plant.layout().buildings())?;
+        inputs.validate(plant.layout().buildings(), plant.layout().bypasses())?;
         let flows = plant.flows(inputs);
         let mut report = StepReport::default();
         let mut state = x.to_vec();

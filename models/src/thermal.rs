@@ -39,16 +39,16 @@ impl Volume {
 
     /// dT/dt [K/s] of the volume at temperature `temp_k` with the given
     /// inflows, total outflow `outflow_kg_s`, and surroundings at `env_k`.
-    pub fn rate(
+    pub fn rate<'a>(
         &self,
         specific_heat_j_kg_k: f64,
-        inflows: &[Inflow],
+        inflows: impl IntoIterator<Item = &'a Inflow>,
         outflow_kg_s: f64,
         temp_k: f64,
         env_k: f64,
     ) -> f64 {
         let advected: f64 = inflows
-            .iter()
+            .into_iter()
             .map(|s| s.mass_flow_kg_s * specific_heat_j_kg_k * s.temp_k)
             .sum();
         (advected - outflow_kg_s * specific_heat_j_kg_k * temp_k - self.exchange_w(temp_k, env_k))
@@ -126,17 +126,33 @@ impl Segment {
 }
 
 /// Positions in the plant's state vector: six states per building
-/// (F, S1, S2, b, S3, R), then the bypass, then the producer's supply
-/// temperature lag (used in reactive mode; constant otherwise): 6 N + 2.
+/// (F, S1, S2, b, S3, R) in file order, then one bypass per leaf in
+/// [`crate::Topology::leaves`] order, then the producer's supply
+/// temperature lag (used in reactive mode; constant otherwise):
+/// 6 N + L + 1 (6 N + 2 for a line).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct StateLayout {
     buildings: usize,
+    bypasses: usize,
 }
 
 impl StateLayout {
-    /// The layout of a network of `buildings` buildings.
-    pub fn new(buildings: usize) -> Self {
-        StateLayout { buildings }
+    /// The layout of a line of `buildings` buildings (one bypass); a tree's
+    /// is [`crate::Topology::state_layout`].
+    pub fn line(buildings: usize) -> Self {
+        StateLayout {
+            buildings,
+            bypasses: 1,
+        }
+    }
+
+    /// The layout of a network of `buildings` buildings of which `leaves`
+    /// are leaves (one bypass each).
+    pub fn with_leaves(buildings: usize, leaves: usize) -> Self {
+        StateLayout {
+            buildings,
+            bypasses: leaves,
+        }
     }
 
     /// Number of buildings N.
@@ -144,24 +160,30 @@ impl StateLayout {
         self.buildings
     }
 
+    /// Number of bypasses (leaves) L.
+    pub fn bypasses(&self) -> usize {
+        self.bypasses
+    }
+
     /// Index of `segment` of building `building`.
     pub fn at(&self, building: usize, segment: Segment) -> usize {
         6 * building + segment.offset()
     }
 
-    /// Index of the bypass temperature T_B.
-    pub fn bypass(&self) -> usize {
-        6 * self.buildings
+    /// Index of the temperature T_B of bypass `leaf` (the leaf's position
+    /// among the leaves; 0 on a line).
+    pub fn bypass(&self, leaf: usize) -> usize {
+        6 * self.buildings + leaf
     }
 
     /// Index of the producer's lagged supply temperature.
     pub fn producer_lag(&self) -> usize {
-        6 * self.buildings + 1
+        6 * self.buildings + self.bypasses
     }
 
     /// Length of the state vector.
     pub fn len(&self) -> usize {
-        6 * self.buildings + 2
+        6 * self.buildings + self.bypasses + 1
     }
 
     /// Whether the network has no buildings (never true for a valid one).

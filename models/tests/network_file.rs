@@ -181,3 +181,78 @@ fn file_errors_name_the_file_and_position() {
     assert!(missing.to_string().contains("missing.json"));
     std::fs::remove_dir_all(&dir).ok();
 }
+
+/// paper-3 with parents given by name (`None`: no `parent` field).
+fn with_parents(parents: [Option<&str>; 3]) -> serde_json::Value {
+    let mut v = paper_json();
+    for (i, p) in parents.iter().enumerate() {
+        if let Some(p) = p {
+            v["buildings"][i]["parent"] = (*p).into();
+        }
+    }
+    v
+}
+
+#[test]
+fn tree_errors_name_the_building_and_the_problem() {
+    let unknown = error_of(&with_parents([None, Some("A"), Some("Q")]));
+    assert!(
+        unknown.contains("buildings[2].parent") && unknown.contains("\"Q\""),
+        "{unknown}"
+    );
+    let cycle = error_of(&with_parents([None, Some("C"), Some("B")]));
+    assert!(
+        cycle.contains("buildings[1].parent") && cycle.contains("cycle"),
+        "{cycle}"
+    );
+    let two_roots = error_of(&with_parents([None, None, Some("A")]));
+    assert!(
+        two_roots.contains("buildings[1].parent") && two_roots.contains("root"),
+        "{two_roots}"
+    );
+    let itself = error_of(&with_parents([None, Some("B"), Some("A")]));
+    assert!(itself.contains("cannot feed itself"), "{itself}");
+    let mut twin = with_parents([None, Some("A"), Some("A")]);
+    twin["buildings"][2]["name"] = "B".into();
+    let twin = error_of(&twin);
+    assert!(twin.contains("buildings[2].name"), "{twin}");
+    // Only a leaf owns a bypass.
+    let mut split_bypass = with_parents([None, Some("A"), Some("A")]);
+    split_bypass["buildings"][0]["bypass"] = paper_json()["bypass"].clone();
+    let split_bypass = error_of(&split_bypass);
+    assert!(
+        split_bypass.contains("buildings[0].bypass"),
+        "{split_bypass}"
+    );
+}
+
+#[test]
+fn the_file_names_itself_in_tree_errors() {
+    let dir = tempfile::tempdir().expect("a temporary directory");
+    let path = dir.path().join("bad-tree.json");
+    let text = with_parents([None, Some("A"), Some("Nowhere")]).to_string();
+    std::fs::write(&path, text).expect("written");
+    let err = Network::from_file(&path)
+        .expect_err("unknown parent")
+        .to_string();
+    assert!(
+        err.contains("bad-tree.json") && err.contains("Nowhere"),
+        "{err}"
+    );
+}
+
+#[test]
+fn a_split_node_and_a_leaf_bypass_load() {
+    let mut v = with_parents([None, Some("A"), Some("A")]);
+    let mut own = paper_json()["bypass"].clone();
+    own["length_m"] = 20.0.into();
+    v["buildings"][2]["bypass"] = own;
+    let network = Network::from_json(&v.to_string()).expect("a tree");
+    let t = network.topology().expect("a tree");
+    assert_eq!(t.children(0), &[1, 2]);
+    assert_eq!(t.leaves(), &[1, 2]);
+    assert_eq!(network.bypass_of(1).length_m, network.bypass.length_m);
+    assert_eq!(network.bypass_of(2).length_m, 20.0);
+    let again = Network::from_json(&network.to_json()).expect("round trip");
+    assert_eq!(network, again);
+}

@@ -7,7 +7,7 @@ mod common;
 use approx::assert_relative_eq;
 use common::{inputs, max_diff, paper_network, paper_plant, rk4};
 use models::hydraulics::{allocate, max_user_flow_kg_s, pressure_drop_pa};
-use models::{Network, Plant, ProducerMode, Segment, Stepper};
+use models::{Network, Plant, ProducerMode, Segment, Stepper, Topology};
 use proptest::prelude::*;
 
 #[test]
@@ -36,16 +36,22 @@ fn scarcity_starves_the_far_end() {
     assert_relative_eq!(flows.user_kg_s[0], 8.02665, epsilon = 5e-6);
     assert_relative_eq!(flows.user_kg_s[1], 6.97335, epsilon = 5e-6);
     assert_eq!(flows.user_kg_s[2], 0.0);
-    assert_eq!(flows.bypass_kg_s, 0.0);
+    assert_eq!(flows.bypass_kg_s, [0.0]);
     assert_relative_eq!(flows.supply_kg_s[1], 15.0 - flows.user_kg_s[0]);
     assert_relative_eq!(flows.return_kg_s[0], 15.0, epsilon = 1e-12);
 }
 
 #[test]
 fn allocation_clamps_negative_and_nan_requests() {
-    let flows = allocate(10.0, &[-1.0, f64::NAN, 3.0], &[8.0, 8.0, 8.0]);
+    let flows = allocate(
+        &Topology::line(3),
+        10.0,
+        &[-1.0, f64::NAN, 3.0],
+        &[8.0, 8.0, 8.0],
+        &[0.0],
+    );
     assert_eq!(flows.user_kg_s, vec![0.0, 0.0, 3.0]);
-    assert_eq!(flows.bypass_kg_s, 7.0);
+    assert_eq!(flows.bypass_kg_s, [7.0]);
     assert_eq!(flows.return_kg_s, vec![10.0, 10.0, 10.0]);
 }
 
@@ -56,7 +62,7 @@ fn reactive_producer_flow_closed_form() {
     // Users take everything: the producer runs at its limit.
     let all = plant.flows(&inputs(&[8.1, 8.1, 8.1]));
     assert_eq!(all.producer_kg_s, 15.0);
-    assert_eq!(all.bypass_kg_s, 0.0);
+    assert_eq!(all.bypass_kg_s, [0.0]);
     // Small demand D: ṁ_HP = (ṁ_nom + K_m (ṁ_B^nom + D)) / (1 + K_m).
     let d = 1.0 + 2.0 + 3.0;
     let small = plant.flows(&inputs(&[1.0, 2.0, 3.0]));
@@ -76,11 +82,11 @@ proptest! {
         let p = plant.network().producer;
         let flows = plant.flows(&inputs(&[a, b, c]));
         let controller = (p.reactive.nominal_flow_kg_s
-            + p.reactive.flow_gain * (p.reactive.nominal_bypass_flow_kg_s - flows.bypass_kg_s))
+            + p.reactive.flow_gain * (p.reactive.nominal_bypass_flow_kg_s - flows.total_bypass_kg_s()))
             .clamp(0.0, p.max_flow_kg_s);
         prop_assert!((flows.producer_kg_s - controller).abs() < 1e-12);
         let taken: f64 = flows.user_kg_s.iter().sum();
-        prop_assert!((flows.producer_kg_s - taken - flows.bypass_kg_s).abs() < 1e-12);
+        prop_assert!((flows.producer_kg_s - taken - flows.total_bypass_kg_s()).abs() < 1e-12);
     }
 
     /// SPEC §1.6: d/dt(stored heat) = Q_HP − Σ Q_b − Q_loss, to round-off,
@@ -209,6 +215,7 @@ fn single_building_reaches_its_analytic_steady_state() {
         supply_temp_set_k: t_hp,
         producer_flow_set_kg_s: m_hp,
         flow_requests_kg_s: vec![m_u],
+        bypass_flow_sets_kg_s: vec![0.0],
     };
     let m_b = m_hp - m_u;
     // Each mixed volume in steady state: T = (Σ ṁ c_p T_in + G T_env) / (ṁ_out c_p + G).
@@ -250,7 +257,7 @@ fn single_building_reaches_its_analytic_steady_state() {
     for (seg, t) in expected {
         assert_relative_eq!(x[l.at(0, seg)], t, epsilon = 1e-6);
     }
-    assert_relative_eq!(x[l.bypass()], t_byp, epsilon = 1e-6);
+    assert_relative_eq!(x[l.bypass(0)], t_byp, epsilon = 1e-6);
 }
 
 #[test]

@@ -12,7 +12,7 @@
 //! there are no calculated parameters). No `dependencies` are declared,
 //! which FMI 2.0 reads as "may depend on everything".
 
-use models::Network;
+use models::{ModelError, Network};
 use quick_xml::events::{BytesDecl, BytesEnd, BytesStart, BytesText, Event};
 use quick_xml::Writer;
 use std::io;
@@ -56,8 +56,11 @@ pub fn type_name(unit: Unit) -> &'static str {
 
 /// The `modelDescription.xml` of the FMU that ships `network_json` (the
 /// exact text of `resources/network.json`, which `network` was read from).
-pub fn model_description(network: &Network, network_json: &str) -> String {
-    let vars = variables::variables(network);
+/// Fails only if the network's buildings do not form a tree (a validated
+/// network's do).
+pub fn model_description(network: &Network, network_json: &str) -> Result<String, ModelError> {
+    let topology = network.topology()?;
+    let vars = variables::variables(network, &topology);
     let mut writer = Writer::new_with_indent(Vec::new(), b' ', 2);
     // Writing into a Vec<u8> performs no I/O and cannot fail.
     write_document(&mut writer, network, network_json, &vars)
@@ -65,7 +68,7 @@ pub fn model_description(network: &Network, network_json: &str) -> String {
     let mut bytes = writer.into_inner();
     bytes.push(b'\n');
     // Every piece written is a `&str`, so the bytes are UTF-8.
-    String::from_utf8_lossy(&bytes).into_owned()
+    Ok(String::from_utf8_lossy(&bytes).into_owned())
 }
 
 type W = Writer<Vec<u8>>;
@@ -454,10 +457,10 @@ mod tests {
     fn same_network_gives_identical_text() {
         let (network, json) = network();
         assert_eq!(
-            model_description(&network, &json),
-            model_description(&network, &json)
+            model_description(&network, &json).expect("valid"),
+            model_description(&network, &json).expect("valid")
         );
-        let xml = model_description(&network, &json);
+        let xml = model_description(&network, &json).expect("valid");
         assert!(!xml.contains("generationDateAndTime"));
         assert!(xml.starts_with("<?xml version=\"1.0\" encoding=\"UTF-8\"?>\n"));
     }
@@ -465,7 +468,7 @@ mod tests {
     #[test]
     fn root_and_interfaces() {
         let (network, json) = network();
-        let doc = parse(&model_description(&network, &json));
+        let doc = parse(&model_description(&network, &json).expect("valid"));
         let root = &doc[0];
         assert_eq!(root.name, "fmiModelDescription");
         assert_eq!(root.attrs["fmiVersion"], "2.0");
@@ -496,8 +499,8 @@ mod tests {
     #[test]
     fn every_variable_in_table_order_with_unique_names() {
         let (network, json) = network();
-        let table = variables::variables(&network);
-        let doc = parse(&model_description(&network, &json));
+        let table = variables::variables(&network, &network.topology().expect("a tree"));
+        let doc = parse(&model_description(&network, &json).expect("valid"));
         let svs = scalar_variables(&doc);
         assert_eq!(svs.len(), table.len());
         for (sv, v) in svs.iter().zip(&table) {
@@ -531,7 +534,7 @@ mod tests {
     #[test]
     fn model_structure_counts() {
         let (network, json) = network();
-        let doc = parse(&model_description(&network, &json));
+        let doc = parse(&model_description(&network, &json).expect("valid"));
         let svs = scalar_variables(&doc);
         let n_states = 6 * network.building_count() + 2;
         let outputs = indices(&doc, "Outputs");
@@ -557,8 +560,8 @@ mod tests {
     #[test]
     fn derivatives_point_at_their_states() {
         let (network, json) = network();
-        let table = variables::variables(&network);
-        let doc = parse(&model_description(&network, &json));
+        let table = variables::variables(&network, &network.topology().expect("a tree"));
+        let doc = parse(&model_description(&network, &json).expect("valid"));
         let children = type_elements(&doc);
         let derivative_list = indices(&doc, "Derivatives");
         for (pos, k) in derivative_list.iter().enumerate() {

@@ -36,6 +36,7 @@ fn inputs() -> Inputs {
         supply_temp_set_k: 343.15,
         producer_flow_set_kg_s: 12.0,
         flow_requests_kg_s: vec![3.0, 4.0, 6.0],
+        bypass_flow_sets_kg_s: vec![0.0],
     }
 }
 
@@ -210,6 +211,7 @@ fn start_values_set_before_setup_experiment_take_effect() {
         supply_temp_set_k: variables::DEFAULT_SUPPLY_SET_K,
         producer_flow_set_kg_s: 15.0,
         flow_requests_kg_s: vec![0.0; 3],
+        bypass_flow_sets_kg_s: vec![0.0],
     };
     assert_eq!(
         inst.get_real(&fmu, "B.Q_b"),

@@ -111,13 +111,13 @@ def new_instance(md, unzipdir, logger: Logger, name: str = "plant", model_exchan
 INPUTS = ["T_amb", "HP.T_supply_set", "HP.m_flow_set", "A.m_flow_set", "B.m_flow_set", "C.m_flow_set"]
 
 
-def piecewise_constant(segments, stop_time: float) -> np.ndarray:
+def piecewise_constant(segments, stop_time: float, names=None) -> np.ndarray:
     """A structured array for fmpy's `input=`: `segments` is a list of
-    (start time, tuple of INPUTS values); each change is written twice at
+    (start time, tuple of values of `names`, by default INPUTS); each change is written twice at
     its time (value before, value after), which fmpy treats as an input
     event, so the values are held constant in between (zero-order hold)
     both in Co-Simulation and in Model Exchange."""
-    dtype = [("time", np.float64)] + [(n, np.float64) for n in INPUTS]
+    dtype = [("time", np.float64)] + [(n, np.float64) for n in (INPUTS if names is None else names)]
     rows = []
     for k, (t, values) in enumerate(segments):
         if k == 0:

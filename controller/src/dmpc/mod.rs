@@ -27,7 +27,7 @@ pub use tuning::{
 
 pub(crate) use subproblem::{BuildingProblem, ColdStart, LocalModel, M_F, M_U, T_IN};
 
-use models::{Network, Segment, StateLayout};
+use models::{Network, Segment, Topology};
 
 use crate::building::termination_code;
 use crate::check_measurement;
@@ -57,7 +57,8 @@ pub(crate) fn local_data(
     producer_applied: (f64, f64),
 ) -> Result<Vec<LocalData>, ControllerError> {
     let n = network.building_count();
-    let layout = StateLayout::new(n);
+    let topology = network.topology()?;
+    let layout = topology.state_layout();
     check_measurement(m, layout.len())?;
     let at = |j: usize| m.time_s + j as f64 * sample_time_s;
     let ambient: Vec<f64> = (0..=steps).map(|j| ambient_k.value_at(at(j))).collect();
@@ -67,8 +68,8 @@ pub(crate) fn local_data(
                 .iter()
                 .map(|s| m.temps_k[layout.at(i, *s)])
                 .collect();
-            if i + 1 == n {
-                measured.push(m.temps_k[layout.bypass()]);
+            if let Some(j) = topology.leaf_index(i) {
+                measured.push(m.temps_k[layout.bypass(j)]);
             }
             LocalData {
                 measured_k: measured,
@@ -76,7 +77,7 @@ pub(crate) fn local_data(
                 setpoint_k: (1..=steps)
                     .map(|j| setpoints_k[i].value_at(at(j)))
                     .collect(),
-                producer_applied: (i == 0).then_some(producer_applied),
+                producer_applied: (i == topology.root()).then_some(producer_applied),
             }
         })
         .collect())
@@ -103,32 +104,40 @@ pub(crate) fn check_network_controller(
     )
 }
 
-/// The t = 0 guesses of every building (SPEC §3.3): every user 1 kg/s, no
-/// bypass flow, states held, neighbour temperatures from the measurements.
-pub(crate) fn cold_starts(locals: &[LocalData], producer_applied: (f64, f64)) -> Vec<ColdStart> {
-    let n = locals.len();
-    (0..n)
+/// The t = 0 guesses of every building (SPEC §3.3): every user 1 kg/s (a
+/// building's inflow is its subtree's size), no bypass flow, states held,
+/// neighbour temperatures from the measurements.
+pub(crate) fn cold_starts(
+    topology: &Topology,
+    locals: &[LocalData],
+    producer_applied: (f64, f64),
+) -> Vec<ColdStart> {
+    let size = |i: usize| topology.subtree(i).len() as f64;
+    (0..locals.len())
         .map(|i| ColdStart {
-            inflow_kg_s: (n - i) as f64,
-            outflow_kg_s: (n - i - 1) as f64,
-            inlet_temp_k: if i == 0 {
-                producer_applied.0
-            } else {
-                locals[i - 1].measured_k[0]
-            },
-            next_temp_k: locals.get(i + 1).map_or(0.0, |l| l.measured_k[5]),
+            inflow_kg_s: size(i),
+            outflows_kg_s: topology.children(i).iter().map(|&c| size(c)).collect(),
+            inlet_temp_k: topology
+                .parent(i)
+                .map_or(producer_applied.0, |p| locals[p].measured_k[0]),
+            next_temps_k: topology
+                .children(i)
+                .iter()
+                .map(|&c| locals[c].measured_k[5])
+                .collect(),
         })
         .collect()
 }
 
-/// The producer set-points and valve requests of the plans' first moves,
-/// clamped to their bounds.
+/// The producer set-points (from the root's plan) and valve requests of the
+/// plans' first moves, clamped to their bounds.
 pub(crate) fn first_moves(problems: &[&BuildingProblem], plans: &[&[f64]]) -> (f64, f64, Vec<f64>) {
-    let first = problems[0];
+    let root = problems.iter().position(|p| p.role.first).unwrap_or(0);
+    let first = problems[root];
     let (lo, hi) = first.producer_temp_range_k();
-    let t_hp = first.input_of(plans[0], 0, T_IN).clamp(lo, hi);
+    let t_hp = first.input_of(plans[root], 0, T_IN).clamp(lo, hi);
     let m_hp = first
-        .input_of(plans[0], 0, M_F)
+        .input_of(plans[root], 0, M_F)
         .clamp(0.0, first.producer_max_flow_kg_s());
     let flows = problems
         .iter()
@@ -142,6 +151,7 @@ pub(crate) fn first_moves(problems: &[&BuildingProblem], plans: &[&[f64]]) -> (f
 #[derive(Debug)]
 pub struct Dmpc {
     network: Network,
+    topology: Topology,
     sample_time_s: f64,
     ambient_k: Profile,
     setpoints_k: Vec<Profile>,
@@ -175,12 +185,21 @@ impl Dmpc {
             &setpoints_k,
             initial_producer,
         )?;
-        let n = network.building_count();
-        let agents = (0..n)
-            .map(|i| Agent::new(BuildingProblem::new(&network, i, sample_time_s, tuning)))
+        let topology = network.topology()?;
+        let agents = (0..network.building_count())
+            .map(|i| {
+                Agent::new(BuildingProblem::new(
+                    &network,
+                    &topology,
+                    i,
+                    sample_time_s,
+                    tuning,
+                ))
+            })
             .collect();
         Ok(Dmpc {
-            coordinator: tuning.coordination.build(n - 1, tuning.horizon_steps),
+            coordinator: tuning.coordination.build(&topology, tuning.horizon_steps),
+            topology,
             threads: 1,
             network,
             sample_time_s,
@@ -272,7 +291,7 @@ impl Controller for Dmpc {
                 .map(|a| a.problem.shifted(&a.plan))
                 .collect()
         } else {
-            let starts = cold_starts(&locals, self.producer_applied);
+            let starts = cold_starts(&self.topology, &locals, self.producer_applied);
             self.agents
                 .iter()
                 .zip(&locals)

@@ -15,7 +15,8 @@ pub(super) struct Wiring {
     pub(super) temps: Vec<usize>,
     pub(super) supply_temp: usize,
     pub(super) producer_flow: usize,
-    pub(super) bypass_flow: usize,
+    /// Positions in `outputs` of every bypass's flow, in leaf order.
+    pub(super) bypass_flows: Vec<usize>,
     pub(super) user_flows: Vec<usize>,
     pub(super) picks: Picks,
     /// The inputs set every step: (name, value reference), in the order
@@ -69,7 +70,8 @@ impl Wiring {
         };
 
         let names = scenario.building_names();
-        let layout = StateLayout::new(names.len());
+        let (network, topology) = (&scenario.network, &scenario.topology);
+        let layout = StateLayout::with_leaves(names.len(), topology.leaves().len());
         let mut temps = vec![0; layout.len()];
         let mut starts = Vec::with_capacity(layout.len() - 1);
         let init = &scenario.initial;
@@ -89,11 +91,20 @@ impl Wiring {
                 ));
             }
         }
-        temps[layout.bypass()] = output("bypass.T")?;
-        starts.push((
-            real("bypass.T_start", Causality::Parameter, "Real parameter")?,
-            init.return_k,
-        ));
+        let mut bypass_flows = Vec::with_capacity(layout.bypasses());
+        for j in 0..layout.bypasses() {
+            let prefix = network.bypass_prefix(topology, j);
+            temps[layout.bypass(j)] = output(&format!("{prefix}.T"))?;
+            starts.push((
+                real(
+                    &format!("{prefix}.T_start"),
+                    Causality::Parameter,
+                    "Real parameter",
+                )?,
+                init.return_k,
+            ));
+            bypass_flows.push(output(&format!("{prefix}.m_flow"))?);
+        }
         let supply_temp = output("HP.T_supply")?;
         temps[layout.producer_lag()] = supply_temp;
 
@@ -128,7 +139,7 @@ impl Wiring {
             temps,
             supply_temp,
             producer_flow: picks.producer_flow,
-            bypass_flow: output("bypass.m_flow")?,
+            bypass_flows,
             user_flows,
             picks,
             inputs,
@@ -156,7 +167,7 @@ impl Wiring {
             supply_temp_k: y[self.supply_temp],
             producer_flow_kg_s: y[self.producer_flow],
             user_flows_kg_s: self.user_flows.iter().map(|&i| y[i]).collect(),
-            bypass_flow_kg_s: y[self.bypass_flow],
+            bypass_flows_kg_s: self.bypass_flows.iter().map(|&i| y[i]).collect(),
         }
     }
 }

@@ -26,7 +26,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 use ::controller::{OpenLoop, Profile};
-use models::{Network, Num, ProducerMode};
+use models::{Network, Num, ProducerMode, Topology};
 use serde::Deserialize;
 
 pub use bounds::Bounds;
@@ -236,6 +236,8 @@ pub struct Scenario {
     pub network_path: PathBuf,
     /// The network.
     pub network: Network,
+    /// Who feeds whom in the network.
+    pub topology: Topology,
     /// A prebuilt FMU to load instead of packing one (resolved).
     pub fmu: Option<PathBuf>,
     /// Simulated time [s].
@@ -326,12 +328,13 @@ impl Scenario {
                 ),
             });
         }
-        let network =
-            Network::from_file(&network_path).map_err(|source| ScenarioError::Network {
-                file: path.to_owned(),
-                network: network_path.clone(),
-                source: Box::new(source),
-            })?;
+        let network_error = |source| ScenarioError::Network {
+            file: path.to_owned(),
+            network: network_path.clone(),
+            source: Box::new(source),
+        };
+        let network = Network::from_file(&network_path).map_err(network_error)?;
+        let topology = network.topology().map_err(network_error)?;
         let names: Vec<String> = network.buildings.iter().map(|b| b.name.clone()).collect();
 
         let pipes_k = temperature("initial.pipes_c", file.initial.pipes_c)?;
@@ -451,6 +454,7 @@ impl Scenario {
             path: path.to_owned(),
             network_path,
             network,
+            topology,
             fmu: file.fmu.map(|f| dir.join(f)),
             duration_s,
             sample_time_s,

@@ -32,6 +32,7 @@ pub fn inputs(requests: &[f64]) -> Inputs {
         supply_temp_set_k: 343.15,
         producer_flow_set_kg_s: 15.0,
         flow_requests_kg_s: requests.to_vec(),
+        bypass_flow_sets_kg_s: vec![0.0],
     }
 }
 

@@ -123,7 +123,7 @@ pub unsafe extern "C" fn fmi2Instantiate(
                 found.network.building_count()
             ),
         );
-        Ok(Instance::new(kind, found.network))
+        Instance::new(kind, found.network).map_err(|err| err.to_string())
     });
     match built {
         Ok(Ok(instance)) => {

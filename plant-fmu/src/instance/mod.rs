@@ -27,7 +27,7 @@ mod values;
 use std::borrow::Cow;
 
 use models::limits::STATE_TEMP_K;
-use models::{Inputs, ModelError, Network, Num, Plant, StateLayout, Stepper};
+use models::{Inputs, ModelError, Network, Num, Plant, StateLayout, Stepper, Topology};
 
 use crate::error::Error;
 use crate::variables::{self, InputSlot, Kind, Variable};
@@ -114,6 +114,8 @@ pub struct Instance {
     defaults: Network,
     vars: Vec<Variable>,
     layout: StateLayout,
+    /// Who feeds whom (parameters cannot change it).
+    topology: Topology,
     core: Core,
     /// Built at fmi2ExitInitializationMode.
     plant: Option<Plant>,
@@ -130,21 +132,24 @@ const GET_STATES: [Machine; 6] = [
 ];
 
 impl Instance {
-    /// A new instance of `network` (already validated), in state
-    /// Instantiated with the modelDescription's start values.
-    pub fn new(kind: FmuKind, network: Network) -> Self {
-        let vars = variables::variables(&network);
-        let layout = StateLayout::new(network.building_count());
+    /// A new instance of `network`, in state Instantiated with the
+    /// modelDescription's start values. Fails if the network's topology is
+    /// not a tree (a validated network's always is).
+    pub fn new(kind: FmuKind, network: Network) -> Result<Self, ModelError> {
+        let topology = network.topology()?;
+        let vars = variables::variables(&network, &topology);
+        let layout = StateLayout::with_leaves(network.building_count(), topology.leaves().len());
         let core = default_core(&network, &vars, layout);
-        Instance {
+        Ok(Instance {
             kind,
             defaults: network,
             vars,
             layout,
+            topology,
             core,
             plant: None,
             stepper: Stepper::new(),
-        }
+        })
     }
 
     /// The interface of this instance.
@@ -172,7 +177,7 @@ impl Instance {
         &self.core.network
     }
 
-    /// Number of continuous states (6 N + 2).
+    /// Number of continuous states (6 N + L + 1).
     pub fn state_count(&self) -> usize {
         self.layout.len()
     }
@@ -254,7 +259,7 @@ impl Instance {
             None => Ok(()),
             Some(i) => Err(format!(
                 "{} = {} K, outside the plausible range {} of the plant's temperatures",
-                variables::state_name(&self.core.network, self.layout, i),
+                variables::state_name(&self.core.network, &self.topology, self.layout, i),
                 Num(x[i]),
                 STATE_TEMP_K
             )),
@@ -271,6 +276,7 @@ fn default_core(network: &Network, vars: &[Variable], layout: StateLayout) -> Co
         supply_temp_set_k: variables::DEFAULT_SUPPLY_SET_K,
         producer_flow_set_kg_s: network.producer.max_flow_kg_s,
         flow_requests_kg_s: vec![0.0; network.building_count()],
+        bypass_flow_sets_kg_s: vec![0.0; layout.bypasses()],
     };
     for var in vars {
         let Some(start) = var.start else { continue };
@@ -298,5 +304,6 @@ fn input_value(inputs: &Inputs, slot: InputSlot) -> f64 {
         InputSlot::SupplyTempSet => inputs.supply_temp_set_k,
         InputSlot::ProducerFlowSet => inputs.producer_flow_set_kg_s,
         InputSlot::FlowRequest(i) => inputs.flow_requests_kg_s[i],
+        InputSlot::BypassFlowSet(j) => inputs.bypass_flow_sets_kg_s[j],
     }
 }

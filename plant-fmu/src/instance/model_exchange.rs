@@ -81,7 +81,7 @@ impl Instance {
         )?;
         self.check_state_len("nx", x.len())?;
         if let Some(i) = x.iter().position(|v| !v.is_finite()) {
-            let name = variables::state_name(&self.core.network, self.layout, i);
+            let name = variables::state_name(&self.core.network, &self.topology, self.layout, i);
             return Err(Error::new(format!(
                 "state {name} = {}: expected a finite number; no state was set",
                 x[i]
@@ -119,7 +119,7 @@ impl Instance {
             None => Ok(()),
             Some(i) => Err(Error::new(format!(
                 "der({}) = {}: the derivative is not a finite number",
-                variables::state_name(&self.core.network, self.layout, i),
+                variables::state_name(&self.core.network, &self.topology, self.layout, i),
                 dx[i]
             ))),
         }

@@ -25,7 +25,7 @@ use crate::error::Error;
 use crate::variables::{self, Kind, Param};
 
 const MAGIC: &[u8; 8] = b"DHNFMUST";
-const VERSION: u32 = 1;
+const VERSION: u32 = 2;
 
 /// A saved FMU state.
 #[derive(Debug, Clone, PartialEq)]
@@ -71,6 +71,7 @@ impl Instance {
         if core.x.len() != self.layout.len()
             || core.starts.len() != self.layout.len()
             || core.inputs.flow_requests_kg_s.len() != self.layout.buildings()
+            || core.inputs.bypass_flow_sets_kg_s.len() != self.layout.bypasses()
         {
             return Err(Error::new(
                 "the FMU state belongs to a network of another size",
@@ -118,6 +119,7 @@ impl Instance {
         put_f64(&mut out, i.producer_flow_set_kg_s);
         i.flow_requests_kg_s
             .iter()
+            .chain(&i.bypass_flow_sets_kg_s)
             .for_each(|&v| put_f64(&mut out, v));
         out
     }
@@ -193,6 +195,7 @@ impl Instance {
             supply_temp_set_k: r.finite("HP.T_supply_set")?,
             producer_flow_set_kg_s: r.finite("HP.m_flow_set")?,
             flow_requests_kg_s: r.finite_vec("flow request", buildings)?,
+            bypass_flow_sets_kg_s: r.finite_vec("bypass flow set-point", self.layout.bypasses())?,
         };
         if r.pos != bytes.len() {
             return Err(bad(&format!(

@@ -158,7 +158,9 @@ impl Instance {
                 }
                 Ok(())
             }
-            InputSlot::ProducerFlowSet | InputSlot::FlowRequest(_) => {
+            InputSlot::ProducerFlowSet
+            | InputSlot::FlowRequest(_)
+            | InputSlot::BypassFlowSet(_) => {
                 let max = limits::FLOW_KG_S.max;
                 if value > max {
                     return Err(Error::new(format!(
@@ -334,6 +336,7 @@ pub(crate) fn input_mut(inputs: &mut Inputs, slot: InputSlot) -> &mut f64 {
         InputSlot::SupplyTempSet => &mut inputs.supply_temp_set_k,
         InputSlot::ProducerFlowSet => &mut inputs.producer_flow_set_kg_s,
         InputSlot::FlowRequest(i) => &mut inputs.flow_requests_kg_s[i],
+        InputSlot::BypassFlowSet(j) => &mut inputs.bypass_flow_sets_kg_s[j],
     }
 }
 
@@ -343,7 +346,7 @@ fn derived_value(q: &Quantities, d: Derived) -> f64 {
         Derived::UserFlow(i) => q.flows.user_kg_s[i],
         Derived::ReturnFlow(i) => q.flows.return_kg_s[i],
         Derived::BuildingHeat(i) => q.building_heat_w[i],
-        Derived::BypassFlow => q.flows.bypass_kg_s,
+        Derived::BypassFlow(j) => q.flows.bypass_kg_s[j],
         Derived::SupplyTemp => q.supply_temp_k,
         Derived::ProducerFlow => q.flows.producer_kg_s,
         Derived::ReturnTemp => q.return_temp_k,
@@ -383,6 +386,9 @@ pub(crate) fn network_field(param: Param) -> String {
             format!("buildings[{i}].{field}")
         }
         Param::Pipe(PipeId::Bypass, pp) => format!("bypass.{}", pipe_field(pp)),
+        Param::Pipe(PipeId::LeafBypass(i), pp) => {
+            format!("buildings[{i}].bypass.{}", pipe_field(pp))
+        }
         Param::Pipe(PipeId::Building(i, seg), pp) => {
             let key = match seg {
                 Segment::F => "F",
@@ -408,7 +414,7 @@ mod tests {
         let json = include_str!("../../../scenarios/networks/paper-3.json");
         let network = Network::from_json(json).expect("valid network");
         let mut checked = 0;
-        for var in variables::variables(&network) {
+        for var in variables::variables(&network, &network.topology().expect("a tree")) {
             let Kind::Param(p) = var.kind else { continue };
             let mut broken = network.clone();
             p.set(&mut broken, -1.0);
@@ -447,7 +453,7 @@ mod tests {
     fn the_fmu_and_the_network_file_accept_the_same_values() {
         let json = include_str!("../../../scenarios/networks/paper-3.json");
         let network = Network::from_json(json).expect("valid network");
-        for var in variables::variables(&network) {
+        for var in variables::variables(&network, &network.topology().expect("a tree")) {
             let Kind::Param(p) = var.kind else { continue };
             let range = param_kind(p).range();
             let outside = [range.min - 1.0, range.max * (1.0 + 1e-12), -1e30, 1e30];

@@ -6,11 +6,11 @@
 //! modelDescription's 1-based `ModelVariables` index is `vr + 1`.
 //!
 //! Order: inputs; state outputs (per building T_F, T_S1, T_S2, T_b, T_S3,
-//! T_R, then `bypass.T`); derived outputs; the local producer lag
+//! T_R, then every bypass's `T`); derived outputs; the local producer lag
 //! `HP.T_lag`; the state derivatives `der(...)`; parameters; start values of
 //! the states (`..._start`).
 
-use models::{Network, ProducerMode, Segment, StateLayout};
+use models::{Network, ProducerMode, Segment, StateLayout, Topology};
 
 mod param;
 mod table;
@@ -149,6 +149,9 @@ pub enum InputSlot {
     ProducerFlowSet,
     /// `<b>.m_flow_set` of building `i`.
     FlowRequest(usize),
+    /// `bypass.m_flow_set` (a line) or `<leaf>.bypass.m_flow_set` of bypass
+    /// `j` (in leaf order).
+    BypassFlowSet(usize),
 }
 
 /// A derived output (SPEC §1.6).
@@ -162,8 +165,8 @@ pub enum Derived {
     ReturnFlow(usize),
     /// `<b>.Q_b`.
     BuildingHeat(usize),
-    /// `bypass.m_flow`.
-    BypassFlow,
+    /// `bypass.m_flow` (a line) or `<leaf>.bypass.m_flow` of bypass `j`.
+    BypassFlow(usize),
     /// `HP.T_supply`.
     SupplyTemp,
     /// `HP.m_flow`.
@@ -249,10 +252,13 @@ pub const DEFAULT_AMBIENT_K: f64 = 268.15;
 /// See [`DEFAULT_AMBIENT_K`].
 pub const DEFAULT_SUPPLY_SET_K: f64 = 323.15;
 
-/// The name of state `i` (`A.T_F`, `bypass.T`, `HP.T_lag`).
-pub fn state_name(network: &Network, layout: StateLayout, i: usize) -> String {
-    if i == layout.bypass() {
-        "bypass.T".to_owned()
+/// The name of state `i` (`A.T_F`, `bypass.T` or `D.bypass.T`, `HP.T_lag`).
+pub fn state_name(network: &Network, topology: &Topology, layout: StateLayout, i: usize) -> String {
+    if (layout.bypass(0)..layout.producer_lag()).contains(&i) {
+        format!(
+            "{}.T",
+            network.bypass_prefix(topology, i - layout.bypass(0))
+        )
     } else if i == layout.producer_lag() {
         "HP.T_lag".to_owned()
     } else {
@@ -261,7 +267,7 @@ pub fn state_name(network: &Network, layout: StateLayout, i: usize) -> String {
     }
 }
 
-/// Builds the variable table of a network.
-pub fn variables(network: &Network) -> Vec<Variable> {
-    table::build(network)
+/// Builds the variable table of a network of this topology.
+pub fn variables(network: &Network, topology: &Topology) -> Vec<Variable> {
+    table::build(network, topology)
 }

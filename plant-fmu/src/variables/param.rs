@@ -9,8 +9,12 @@ use models::{Network, Segment};
 pub enum PipeId {
     /// A segment (not `Building`) of building `i`.
     Building(usize, Segment),
-    /// The bypass.
+    /// The network's bypass: the line's one bypass, the default of a
+    /// tree's leaves.
     Bypass,
+    /// The bypass of leaf building `i` of a tree (its own pipe, or the
+    /// network's until set).
+    LeafBypass(usize),
 }
 
 /// A pipe parameter.
@@ -75,6 +79,14 @@ pub enum Param {
 /// Expands to the place of a parameter in a network, borrowed shared or
 /// mutably (`$($m)?` is empty or `mut`): one match serves both accessors.
 macro_rules! param_place {
+    // A leaf's bypass: its own pipe; written, it becomes its own.
+    (@leaf $i:expr, $network:expr) => {
+        $network.buildings[$i].bypass.as_ref().unwrap_or(&$network.bypass)
+    };
+    (@leaf $i:expr, $network:expr, mut) => {{
+        let default = $network.bypass;
+        $network.buildings[$i].bypass.get_or_insert(default)
+    }};
     ($param:expr, $network:expr $(, $m:tt)?) => {{
         let network = $network;
         match $param {
@@ -103,6 +115,7 @@ macro_rules! param_place {
             Param::Pipe(id, pp) => {
                 let pipe = match id {
                     PipeId::Bypass => &$($m)? network.bypass,
+                    PipeId::LeafBypass(i) => param_place!(@leaf i, network $(, $m)?),
                     PipeId::Building(i, s) => {
                         let pipes = &$($m)? network.buildings[i].pipes;
                         match s {

@@ -2,7 +2,7 @@
 //! order: inputs, state outputs, derived outputs, locals (the producer lag
 //! and the derivatives), parameters, start values.
 
-use models::{Network, Segment, StateLayout};
+use models::{Network, Segment, StateLayout, Topology};
 
 use super::{
     mode_value, state_name, BuildingParam, Causality, Derived, Initial, InputSlot, Kind, Param,
@@ -11,24 +11,63 @@ use super::{
 };
 
 /// Builds the variable table of a network (see [`super::variables`]).
-pub(super) fn build(network: &Network) -> Vec<Variable> {
-    let layout = StateLayout::new(network.building_count());
+pub(super) fn build(network: &Network, topology: &Topology) -> Vec<Variable> {
+    let layout = StateLayout::with_leaves(network.building_count(), topology.leaves().len());
+    let net = Net { network, topology };
     let mut t = Table::default();
-    inputs(&mut t, network);
-    state_outputs(&mut t, network, layout);
-    derived_outputs(&mut t, network);
-    locals(&mut t, network, layout);
+    inputs(&mut t, net);
+    state_outputs(&mut t, net, layout);
+    derived_outputs(&mut t, net);
+    locals(&mut t, net, layout);
     producer_parameters(&mut t, network);
     for i in 0..network.buildings.len() {
         building_parameters(&mut t, network, i);
     }
-    pipe_parameters(&mut t, network, PipeId::Bypass, "bypass", "the bypass");
-    starts(&mut t, network, layout);
+    if topology.is_line() {
+        pipe_parameters(&mut t, network, PipeId::Bypass, "bypass", "the bypass");
+    } else {
+        for (j, &leaf) in topology.leaves().iter().enumerate() {
+            pipe_parameters(
+                &mut t,
+                network,
+                PipeId::LeafBypass(leaf),
+                &net.bypass(j),
+                &format!("the bypass of {}", network.buildings[leaf].name),
+            );
+        }
+    }
+    starts(&mut t, net, layout);
     t.vars
 }
 
-/// `T_amb`, the producer's set-points and every building's flow request.
-fn inputs(t: &mut Table, network: &Network) {
+/// The network and its topology, what the names need.
+#[derive(Clone, Copy)]
+struct Net<'a> {
+    network: &'a Network,
+    topology: &'a Topology,
+}
+
+impl Net<'_> {
+    /// The prefix of bypass `j`'s variables.
+    fn bypass(&self, j: usize) -> String {
+        self.network.bypass_prefix(self.topology, j)
+    }
+
+    /// "the bypass" on a line, "the bypass of D" on a tree.
+    fn bypass_what(&self, j: usize) -> String {
+        if self.topology.is_line() {
+            "the bypass".to_owned()
+        } else {
+            let leaf = self.topology.leaves()[j];
+            format!("the bypass of {}", self.network.buildings[leaf].name)
+        }
+    }
+}
+
+/// `T_amb`, the producer's set-points, every building's flow request and
+/// every bypass's flow set-point.
+fn inputs(t: &mut Table, net: Net<'_>) {
+    let network = net.network;
     t.push(
         "T_amb",
         "ambient temperature",
@@ -55,10 +94,22 @@ fn inputs(t: &mut Table, network: &Network) {
             Kind::Input(InputSlot::FlowRequest(i)),
         );
     }
+    for j in 0..net.topology.leaves().len() {
+        t.push(
+            &format!("{}.m_flow_set", net.bypass(j)),
+            &format!(
+                "flow set-point of {} (what is left of the producer flow goes to the last bypass)",
+                net.bypass_what(j)
+            ),
+            Spec::input(Unit::KilogramPerSecond, 0.0),
+            Kind::Input(InputSlot::BypassFlowSet(j)),
+        );
+    }
 }
 
-/// The measured temperatures: six per building, then the bypass.
-fn state_outputs(t: &mut Table, network: &Network, layout: StateLayout) {
+/// The measured temperatures: six per building, then every bypass.
+fn state_outputs(t: &mut Table, net: Net<'_>, layout: StateLayout) {
+    let network = net.network;
     for (i, b) in network.buildings.iter().enumerate() {
         for seg in Segment::ALL {
             let what = match seg {
@@ -77,17 +128,20 @@ fn state_outputs(t: &mut Table, network: &Network, layout: StateLayout) {
             );
         }
     }
-    t.push(
-        "bypass.T",
-        "temperature of the bypass",
-        Spec::output(Unit::Kelvin),
-        Kind::State(layout.bypass()),
-    );
+    for j in 0..layout.bypasses() {
+        t.push(
+            &format!("{}.T", net.bypass(j)),
+            &format!("temperature of {}", net.bypass_what(j)),
+            Spec::output(Unit::Kelvin),
+            Kind::State(layout.bypass(j)),
+        );
+    }
 }
 
 /// The derived quantities of SPEC §1.6: flows and heat per building, the
 /// bypass flow and the producer's figures.
-fn derived_outputs(t: &mut Table, network: &Network) {
+fn derived_outputs(t: &mut Table, net: Net<'_>) {
+    let network = net.network;
     for (i, b) in network.buildings.iter().enumerate() {
         let n = &b.name;
         let per_building = [
@@ -110,13 +164,15 @@ fn derived_outputs(t: &mut Table, network: &Network) {
             Kind::Derived(Derived::BuildingHeat(i)),
         );
     }
+    for j in 0..net.topology.leaves().len() {
+        t.push(
+            &format!("{}.m_flow", net.bypass(j)),
+            &format!("flow through {}", net.bypass_what(j)),
+            Spec::output(Unit::KilogramPerSecond),
+            Kind::Derived(Derived::BypassFlow(j)),
+        );
+    }
     let network_wide = [
-        (
-            "bypass.m_flow",
-            "bypass flow",
-            Unit::KilogramPerSecond,
-            Derived::BypassFlow,
-        ),
         (
             "HP.T_supply",
             "supply temperature delivered",
@@ -154,7 +210,7 @@ fn derived_outputs(t: &mut Table, network: &Network) {
 
 /// The producer lag (a state the importer does not see) and the time
 /// derivative of every state.
-fn locals(t: &mut Table, network: &Network, layout: StateLayout) {
+fn locals(t: &mut Table, net: Net<'_>, layout: StateLayout) {
     t.push(
         "HP.T_lag",
         "lagged supply temperature of the reactive producer (state; constant in setpoint mode)",
@@ -162,7 +218,7 @@ fn locals(t: &mut Table, network: &Network, layout: StateLayout) {
         Kind::State(layout.producer_lag()),
     );
     for i in 0..layout.len() {
-        let name = state_name(network, layout, i);
+        let name = state_name(net.network, net.topology, layout, i);
         t.push(
             &format!("der({name})"),
             &format!("time derivative of {name}"),
@@ -355,12 +411,12 @@ fn pipe_parameters(t: &mut Table, network: &Network, id: PipeId, prefix: &str, p
 /// `<state>_start` of every state: pipes and bypass at
 /// [`DEFAULT_PIPE_START_K`], buildings at [`DEFAULT_BUILDING_START_K`], the
 /// producer lag at T_nom.
-fn starts(t: &mut Table, network: &Network, layout: StateLayout) {
+fn starts(t: &mut Table, net: Net<'_>, layout: StateLayout) {
     for i in 0..layout.len() {
-        let name = state_name(network, layout, i);
+        let name = state_name(net.network, net.topology, layout, i);
         let start = if i == layout.producer_lag() {
-            network.producer.reactive.nominal_supply_temp_k
-        } else if i < layout.bypass() && Segment::ALL[i % 6] == Segment::Building {
+            net.network.producer.reactive.nominal_supply_temp_k
+        } else if i < layout.bypass(0) && Segment::ALL[i % 6] == Segment::Building {
             DEFAULT_BUILDING_START_K
         } else {
             DEFAULT_PIPE_START_K

@@ -66,7 +66,7 @@ impl Fmu {
     }
 
     pub fn vr(&self, name: &str) -> u32 {
-        variables::variables(&self.network)
+        variables::variables(&self.network, &self.network.topology().expect("a tree"))
             .iter()
             .find(|v| v.name == name)
             .unwrap_or_else(|| panic!("no variable {name}"))
@@ -280,8 +280,8 @@ impl Inst {
 
 /// The value references of every state output, in state order.
 pub fn state_vrs(fmu: &Fmu) -> Vec<u32> {
-    let vars = variables::variables(&fmu.network);
-    let n = models::StateLayout::new(fmu.network.building_count()).len();
+    let vars = variables::variables(&fmu.network, &fmu.network.topology().expect("a tree"));
+    let n = fmu.network.topology().expect("a tree").state_layout().len();
     (0..n)
         .map(|i| {
             vars.iter()
@@ -294,8 +294,8 @@ pub fn state_vrs(fmu: &Fmu) -> Vec<u32> {
 
 /// The start values of the states from the variable table.
 pub fn default_starts(fmu: &Fmu) -> Vec<f64> {
-    let vars = variables::variables(&fmu.network);
-    let n = models::StateLayout::new(fmu.network.building_count()).len();
+    let vars = variables::variables(&fmu.network, &fmu.network.topology().expect("a tree"));
+    let n = fmu.network.topology().expect("a tree").state_layout().len();
     (0..n)
         .map(|i| {
             vars.iter()

@@ -1,6 +1,6 @@
-//! ADMM over a line of buildings (SPEC §3.3, paper Alg. 1): a
-//! Gauss–Seidel sweep A, B, C, … of the subproblems, each with its
-//! predecessor's copies of this iteration and its successor's of the
+//! ADMM over the buildings (SPEC §3.3, paper Alg. 1): a Gauss–Seidel
+//! sweep of the subproblems in pre-order (A, B, C, … on a line), each with
+//! its parent's copies of this iteration and its children's of the
 //! previous one, then λ ← λ + α r on every edge, r = x_u − x_d.
 //!
 //! Stopping and penalty adaptation per class (temperatures, flows) with
@@ -20,6 +20,7 @@ use super::{CoordinationReport, CoordinationTermination, Coordinator, Subproblem
 use crate::dmpc::subproblem::{Agent, Class, Coupling, LocalData, Message, Penalties, Side};
 use crate::dmpc::tuning::{AdmmSettings, DualStep, Stopping};
 use crate::nmpc::SqpSettings;
+use models::Topology;
 
 /// Residuals and penalties after one ADMM iteration.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -79,6 +80,7 @@ impl AdmmReport {
 #[derive(Debug, Clone)]
 pub struct Admm {
     settings: AdmmSettings,
+    topology: Topology,
     penalties: Penalties,
     duals: Vec<Coupling>,
 }
@@ -88,14 +90,15 @@ fn norm(v: f64) -> f64 {
 }
 
 impl Admm {
-    /// ADMM for `edges` edges over `steps` steps, λ = 0.
-    pub fn new(settings: AdmmSettings, edges: usize, steps: usize) -> Self {
+    /// ADMM on the edges of `topology` over `steps` steps, λ = 0.
+    pub fn new(settings: AdmmSettings, topology: Topology, steps: usize) -> Self {
         Admm {
             penalties: Penalties {
                 temp: settings.penalty_temp,
                 flow: settings.penalty_flow,
             },
-            duals: vec![Coupling::zeros(steps); edges],
+            duals: vec![Coupling::zeros(steps); topology.edges().len()],
+            topology,
             settings,
         }
     }
@@ -135,20 +138,26 @@ impl Admm {
         limit: usize,
     ) -> AdmmReport {
         let n = agents.len();
-        let edges = n.saturating_sub(1);
+        let topology = &self.topology;
+        let edges = topology.edges().len();
         let steps = self.duals.first().map_or(0, |d| d.supply_flow_kg_s.len());
         let sqp = &SqpSettings {
             max_iterations: self.settings.subproblem_iterations,
             ..*sqp
         };
         let p = (2 * steps * edges) as f64;
-        // Latest copies on each edge: upstream side (of building e) and
-        // downstream side (of building e + 1).
-        let mut ups: Vec<Coupling> = (0..edges)
-            .map(|e| agents[e].shared(Side::Downstream))
+        // Latest copies on each edge (parent p, child c): the upstream side
+        // (p's copies towards c) and the downstream side (c's).
+        let toward = |c: usize| Side::Downstream(topology.slot(c).unwrap_or(0));
+        let mut ups: Vec<Coupling> = topology
+            .edges()
+            .iter()
+            .map(|&(p, c)| agents[p].shared(toward(c)))
             .collect();
-        let mut downs: Vec<Coupling> = (0..edges)
-            .map(|e| agents[e + 1].shared(Side::Upstream))
+        let mut downs: Vec<Coupling> = topology
+            .edges()
+            .iter()
+            .map(|&(_, c)| agents[c].shared(Side::Upstream))
             .collect();
         let mut history = Vec::new();
         let mut work = SubproblemWork::new(n);
@@ -157,30 +166,39 @@ impl Admm {
         for iteration in 1..=limit {
             let penalties = self.penalties;
             let mut change = vec![Coupling::zeros(steps); edges];
-            for i in 0..n {
-                let from_upstream = (i > 0).then(|| Message {
-                    shared: ups[i - 1].clone(),
-                    duals: self.duals[i - 1].clone(),
+            for &i in topology.preorder() {
+                let parent_edge = topology.edge_of(i);
+                let from_upstream = parent_edge.map(|e| Message {
+                    shared: ups[e].clone(),
+                    duals: self.duals[e].clone(),
                 });
-                let from_downstream = (i + 1 < n).then(|| Message {
-                    shared: downs[i].clone(),
-                    duals: self.duals[i].clone(),
-                });
+                let child_edges: Vec<usize> = topology
+                    .children(i)
+                    .iter()
+                    .filter_map(|&c| topology.edge_of(c))
+                    .collect();
+                let from_downstream: Vec<Message> = child_edges
+                    .iter()
+                    .map(|&e| Message {
+                        shared: downs[e].clone(),
+                        duals: self.duals[e].clone(),
+                    })
+                    .collect();
                 let solved = agents[i].solve(
                     &locals[i],
                     from_upstream.as_ref(),
-                    from_downstream.as_ref(),
+                    &from_downstream,
                     penalties,
                     sqp,
                 );
                 work.record(i, &solved);
-                if i > 0 {
+                if let Some(e) = parent_edge {
                     let new = agents[i].shared(Side::Upstream);
-                    change[i - 1] = new.minus(&downs[i - 1]);
-                    downs[i - 1] = new;
+                    change[e] = new.minus(&downs[e]);
+                    downs[e] = new;
                 }
-                if i + 1 < n {
-                    ups[i] = agents[i].shared(Side::Downstream);
+                for (j, &e) in child_edges.iter().enumerate() {
+                    ups[e] = agents[i].shared(Side::Downstream(j));
                 }
             }
             let residuals: Vec<Coupling> =

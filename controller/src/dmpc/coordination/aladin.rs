@@ -42,6 +42,7 @@ use crate::dmpc::subproblem::{
 use crate::dmpc::tuning::count;
 use crate::error::{positive, ControllerError};
 use crate::nmpc::{SqpSettings, Termination};
+use models::Topology;
 
 /// ALADIN's settings.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -147,6 +148,7 @@ pub(super) const COLUMNS: [&str; 10] = [
 #[derive(Debug, Clone)]
 pub struct Aladin {
     settings: AladinSettings,
+    topology: Topology,
     duals: Vec<Coupling>,
 }
 
@@ -190,22 +192,25 @@ fn parallel<T: Send>(
 }
 
 impl Aladin {
-    /// ALADIN for `edges` edges over `steps` steps, λ = 0.
-    pub fn new(settings: AladinSettings, edges: usize, steps: usize) -> Self {
+    /// ALADIN on the edges of `topology` over `steps` steps, λ = 0.
+    pub fn new(settings: AladinSettings, topology: Topology, steps: usize) -> Self {
         Aladin {
             settings,
-            duals: vec![Coupling::zeros(steps); edges],
+            duals: vec![Coupling::zeros(steps); topology.edges().len()],
+            topology,
         }
     }
 
     /// Every edge's mismatch r = x_u − x_d of the agents' plans.
-    fn mismatch(agents: &[Agent]) -> Vec<Coupling> {
-        agents
-            .windows(2)
-            .map(|pair| {
-                pair[0]
-                    .shared(Side::Downstream)
-                    .minus(&pair[1].shared(Side::Upstream))
+    fn mismatch(&self, agents: &[Agent]) -> Vec<Coupling> {
+        self.topology
+            .edges()
+            .iter()
+            .map(|&(p, c)| {
+                let slot = self.topology.slot(c).unwrap_or(0);
+                agents[p]
+                    .shared(Side::Downstream(slot))
+                    .minus(&agents[c].shared(Side::Upstream))
             })
             .collect()
     }
@@ -265,7 +270,7 @@ impl Coordinator for Aladin {
         threads: usize,
     ) -> CoordinationReport {
         let n = agents.len();
-        let edges = n.saturating_sub(1);
+        let edges = self.topology.edges().len();
         let steps = self.duals.first().map_or(0, |d| d.supply_flow_kg_s.len());
         let limit = limit.unwrap_or(self.settings.max_rounds);
         let proximal = Penalties {
@@ -298,18 +303,22 @@ impl Coordinator for Aladin {
         let mut accepted: Option<Accepted> = None;
         let mut best: Option<Best> = None;
         for _ in 0..limit {
-            let duals = &self.duals;
+            let (duals, topology) = (&self.duals, &self.topology);
             let solved = parallel(agents, threads, |i, agent| {
-                let pred = (i > 0).then(|| &duals[i - 1]);
-                let succ = (i + 1 < n).then(|| &duals[i]);
-                agent.local_step(&locals[i], pred, succ, proximal, sqp)
+                let parent = topology.edge_of(i).map(|e| &duals[e]);
+                let children: Vec<&Coupling> = topology
+                    .children(i)
+                    .iter()
+                    .filter_map(|&c| topology.edge_of(c).map(|e| &duals[e]))
+                    .collect();
+                agent.local_step(&locals[i], parent, &children, proximal, sqp)
             });
             let mut sqp_max = 0usize;
             for (i, s) in solved.iter().enumerate() {
                 sqp_max = sqp_max.max(s.iterations);
                 work.record(i, s);
             }
-            let mismatch = Aladin::mismatch(agents);
+            let mismatch = self.mismatch(agents);
             let r = Aladin::norms(&mismatch);
             let sums = agents
                 .iter()
@@ -417,6 +426,7 @@ impl Coordinator for Aladin {
             };
             record[4] = sigma;
             let qp = CoupledQp {
+                topology: &self.topology,
                 sens: &sens,
                 mismatch: &mismatch,
                 duals: &self.duals,

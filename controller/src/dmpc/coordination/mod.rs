@@ -19,6 +19,7 @@ mod qp;
 pub use admm::{Admm, AdmmReport, AdmmTermination, IterationRecord};
 pub use aladin::{Aladin, AladinSettings};
 
+use models::Topology;
 use serde::{Deserialize, Serialize};
 
 use super::subproblem::{Agent, AgentSolve, LocalData};
@@ -79,11 +80,11 @@ impl Coordination {
         }
     }
 
-    /// A coordinator for `edges` edges over `steps` steps.
-    pub(crate) fn build(&self, edges: usize, steps: usize) -> Box<dyn Coordinator> {
+    /// A coordinator for the edges of `topology` over `steps` steps.
+    pub(crate) fn build(&self, topology: &Topology, steps: usize) -> Box<dyn Coordinator> {
         match self {
-            Coordination::Admm(s) => Box::new(Admm::new(*s, edges, steps)),
-            Coordination::Aladin(s) => Box::new(Aladin::new(*s, edges, steps)),
+            Coordination::Admm(s) => Box::new(Admm::new(*s, topology.clone(), steps)),
+            Coordination::Aladin(s) => Box::new(Aladin::new(*s, topology.clone(), steps)),
         }
     }
 }

@@ -30,6 +30,7 @@ use nalgebra::{DMatrix, DVector};
 
 use crate::dmpc::subproblem::{Coupling, Sensitivity};
 use crate::nmpc::Pivot;
+use models::Topology;
 
 /// The most interior-point iterations (sweeps) of one QP.
 pub(super) const MAX_SWEEPS: usize = 100;
@@ -50,6 +51,7 @@ const ZT_START: f64 = 1e2;
 /// The QP's data: the buildings' sensitivities, every edge's mismatch and
 /// multipliers, the coupling slack's penalty μ and the Levenberg term σ.
 pub(super) struct CoupledQp<'a> {
+    pub topology: &'a Topology,
     pub sens: &'a [Sensitivity],
     pub mismatch: &'a [Coupling],
     pub duals: &'a [Coupling],
@@ -263,33 +265,35 @@ impl CoupledQp<'_> {
         let n = self.sens.len();
         let delta_edge = 1.0 / self.slack_penalty;
         let delta_local = 1e-9 * delta_edge;
+        let topology = self.topology;
         let mut up: Vec<Option<Elimination>> = vec![None; n];
         let mut nodes: Vec<Option<NodeSolve>> = (0..n).map(|_| None).collect();
-        // A line: building b's predecessor is b − 1, over edge b − 1.
-        for b in (0..n).rev() {
+        // Children before parents: building b's edge to its parent is
+        // edge `edge_of(b)`; on a line b's parent is b − 1 over edge b − 1.
+        for &b in topology.preorder().iter().rev() {
             let s = &self.sens[b];
             let (a0, r0) = &systems[b];
             let k = a0.nrows();
             let mut a = a0.clone();
             let mut r_u = r0.clone();
-            if let (Some(child), Some(f)) =
-                (up.get(b + 1).and_then(Option::as_ref), &s.to_successor)
-            {
-                a -= f.transpose() * &child.block * f;
-                r_u -= f.transpose() * &child.rhs;
+            for (&c, f) in topology.children(b).iter().zip(&s.to_children) {
+                if let Some(child) = up[c].as_ref() {
+                    a -= f.transpose() * &child.block * f;
+                    r_u -= f.transpose() * &child.rhs;
+                }
             }
             let a = (&a + a.transpose()) * 0.5;
             let local = s.equalities.nrows();
-            let edge_rows = s.to_predecessor.as_ref().map_or(0, |r| r.nrows());
+            let edge_rows = s.to_parent.as_ref().map_or(0, |r| r.nrows());
             let rows = local + edge_rows;
             let mut e = DMatrix::zeros(rows, k);
             let mut d = DVector::from_element(rows, delta_local);
             let mut r_l = DVector::zeros(rows);
             e.rows_mut(0, local).copy_from(&s.equalities);
-            if let Some(to_predecessor) = &s.to_predecessor {
-                e.rows_mut(local, edge_rows).copy_from(&(-to_predecessor));
+            if let (Some(to_parent), Some(edge)) = (&s.to_parent, topology.edge_of(b)) {
+                e.rows_mut(local, edge_rows).copy_from(&(-to_parent));
                 d.rows_mut(local, edge_rows).fill(delta_edge);
-                let target = flat(&self.mismatch[b - 1]) + flat(&self.duals[b - 1]) * delta_edge;
+                let target = flat(&self.mismatch[edge]) + flat(&self.duals[edge]) * delta_edge;
                 r_l.rows_mut(local, edge_rows).copy_from(&(-target));
             }
             // The building's own inertia correction.
@@ -321,7 +325,7 @@ impl CoupledQp<'_> {
             let pivot = pivot?;
             let forward = pivot.solve_vector(&r_u, &r_l);
             let edge = local..rows;
-            if b > 0 {
+            if topology.parent(b).is_some() {
                 up[b] = Some(Elimination {
                     block: pivot.rows_block(edge.clone()),
                     rhs: forward.1.rows(edge.start, edge.len()).into_owned(),
@@ -335,23 +339,23 @@ impl CoupledQp<'_> {
         }
         let mut swept = Swept {
             du: vec![DVector::zeros(0); n],
-            edges: vec![DVector::zeros(0); n.saturating_sub(1)],
+            edges: vec![DVector::zeros(0); topology.edges().len()],
         };
-        for (b, node) in nodes.iter_mut().enumerate() {
-            let node = node.take()?;
-            let (u, l) = match (
-                b.checked_sub(1),
-                &self.sens[b.saturating_sub(1)].to_successor,
-            ) {
-                (Some(p), Some(f)) => {
-                    // The predecessor's change of its coupled quantities.
+        // Parents before children.
+        for &b in topology.preorder() {
+            let node = nodes[b].take()?;
+            let toward = topology.parent(b).zip(topology.slot(b));
+            let (u, l) = match toward.and_then(|(p, j)| Some((p, self.sens[p].to_children.get(j)?)))
+            {
+                Some((p, f)) => {
+                    // The parent's change of its coupled quantities.
                     let q = f * &swept.du[p];
                     node.pivot.substitute(node.forward, node.edge.clone(), &q)
                 }
-                _ => node.forward,
+                None => node.forward,
             };
-            if b > 0 {
-                swept.edges[b - 1] = l.rows(node.edge.start, node.edge.len()).into_owned();
+            if let Some(edge) = topology.edge_of(b) {
+                swept.edges[edge] = l.rows(node.edge.start, node.edge.len()).into_owned();
             }
             swept.du[b] = u;
         }

@@ -4,7 +4,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::coupling::{add_quadratic, Class, Coupling, Message, Penalties, Side};
-use super::problem::{BuildingProblem, LocalData, T_IN, T_NEXT};
+use super::problem::{BuildingProblem, LocalData, T_IN};
 use crate::nmpc::{reduce_single, Horizon, Sqp, SqpSettings, Termination};
 
 /// A building's solver: its problem, its SQP workspace and its latest
@@ -38,11 +38,11 @@ pub(crate) struct Sensitivity {
     pub equalities: DMatrix<f64>,
     /// Its bounds on inputs and its inequality rows, each as aᵀ Δu ≤ slack.
     pub inequalities: Vec<Inequality>,
-    /// Its coupled quantities' rows on its inputs, per side (4 K × inputs,
-    /// in [`Coupling`] order), where it has that edge.
-    pub to_predecessor: Option<DMatrix<f64>>,
-    /// The same on the edge to its successor.
-    pub to_successor: Option<DMatrix<f64>>,
+    /// Its coupled quantities' rows on its inputs on the edge to its parent
+    /// (4 K × inputs, in [`Coupling`] order), unless it is the root.
+    pub to_parent: Option<DMatrix<f64>>,
+    /// The same on the edge to each child, in file order.
+    pub to_children: Vec<DMatrix<f64>>,
 }
 
 /// One inequality of a building's step: aᵀ Δu ≤ slack, slack ≥ 0 its
@@ -88,25 +88,25 @@ impl Agent {
     }
 
     /// Minimizes the building's cost plus the augmented Lagrangian terms of
-    /// its edges, with the neighbours' copies in the messages held, from
-    /// its latest plan. A failed solve keeps the previous plan.
+    /// its edges, with the neighbours' copies in the messages held (from
+    /// its parent, and from each child in file order), from its latest
+    /// plan. A failed solve keeps the previous plan.
     pub fn solve(
         &mut self,
         local: &LocalData,
         from_upstream: Option<&Message>,
-        from_downstream: Option<&Message>,
+        from_downstream: &[Message],
         penalties: Penalties,
         settings: &SqpSettings,
     ) -> AgentSolve {
         let (model, mut h) = self.problem.base(local);
-        for (side, message) in [
-            (Side::Upstream, from_upstream),
-            (Side::Downstream, from_downstream),
-        ] {
-            if let Some(message) = message {
-                self.problem
-                    .add_coupling_terms(&mut h, side, message, penalties);
-            }
+        if let Some(message) = from_upstream {
+            self.problem
+                .add_coupling_terms(&mut h, Side::Upstream, message, penalties);
+        }
+        for (j, message) in from_downstream.iter().enumerate() {
+            self.problem
+                .add_coupling_terms(&mut h, Side::Downstream(j), message, penalties);
         }
         let result = self.sqp.solve(&h, &model, &self.plan, settings);
         if result.is_usable() {
@@ -125,19 +125,19 @@ impl Agent {
     pub(crate) fn local_step(
         &mut self,
         local: &LocalData,
-        duals_predecessor: Option<&Coupling>,
-        duals_successor: Option<&Coupling>,
+        duals_parent: Option<&Coupling>,
+        duals_children: &[&Coupling],
         proximal: Penalties,
         settings: &SqpSettings,
     ) -> AgentSolve {
         let (model, mut h) = self.problem.base(local);
-        for (side, duals) in [
-            (Side::Upstream, duals_predecessor),
-            (Side::Downstream, duals_successor),
-        ] {
-            if let Some(duals) = duals {
-                self.problem.add_multiplier_terms(&mut h, side, duals);
-            }
+        if let Some(duals) = duals_parent {
+            self.problem
+                .add_multiplier_terms(&mut h, Side::Upstream, duals);
+        }
+        for (j, duals) in duals_children.iter().enumerate() {
+            self.problem
+                .add_multiplier_terms(&mut h, Side::Downstream(j), duals);
         }
         for (i, class) in self.input_classes(&h) {
             add_quadratic(&mut h, i, 0.5 * proximal.of(class), self.center[i]);
@@ -169,12 +169,13 @@ impl Agent {
 
     /// Every input's index in the plan and its class.
     fn input_classes(&self, h: &Horizon) -> impl Iterator<Item = (usize, Class)> {
-        let nu = self.problem.role.input_count();
+        let role = self.problem.role;
+        let nu = role.input_count();
         let first = h.steps * h.state_count();
-        let last = self.problem.role.last;
         (first..h.variable_count()).map(move |i| {
             let j = (i - first) % nu;
-            let temperature = j == T_IN || (!last && j == T_NEXT);
+            let temperature =
+                j == T_IN || (!role.last && (0..role.children).any(|c| j == role.next_temp(c)));
             (
                 i,
                 if temperature {
@@ -275,8 +276,10 @@ impl Agent {
             g,
             equalities: matrix(h.equalities.iter().map(|r| row_of(&r.terms)).collect()),
             inequalities,
-            to_predecessor: (!role.first).then(|| side_rows(Side::Upstream)),
-            to_successor: (!role.last).then(|| side_rows(Side::Downstream)),
+            to_parent: (!role.first).then(|| side_rows(Side::Upstream)),
+            to_children: (0..role.children)
+                .map(|j| side_rows(Side::Downstream(j)))
+                .collect(),
             s,
         })
     }

@@ -126,14 +126,15 @@ pub struct Message {
     pub duals: Coupling,
 }
 
-/// Which edge of a building: the one to its predecessor (the building is
-/// the downstream side there) or to its successor (upstream side).
+/// Which edge of a building: the one to its parent (the building is the
+/// downstream side there) or the one to its child `j` (in file order; the
+/// building is the upstream side). On a line child 0 is the successor.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Side {
-    /// The edge to the predecessor.
+    /// The edge to the parent.
     Upstream,
-    /// The edge to the successor.
-    Downstream,
+    /// The edge to child `j`.
+    Downstream(usize),
 }
 
 /// The ADMM penalties δ of both classes.

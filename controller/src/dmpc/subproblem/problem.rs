@@ -1,9 +1,12 @@
-//! One building's DMPC subproblem (SPEC §3.3): its role in the line, its
-//! prediction model, its horizon NLP without and with the coupling terms.
+//! One building's DMPC subproblem (SPEC §3.3, §6.4): its role in the
+//! network, its prediction model, its horizon NLP without and with the
+//! coupling terms.
 
 use models::hydraulics::max_user_flow_kg_s;
 use models::thermal::{Inflow, Volume};
-use models::{Building, BuildingCoefficients, BuildingFlows, Network, SegmentTemps, Water};
+use models::{
+    Building, BuildingCoefficients, BuildingFlows, Network, SegmentTemps, Topology, Water,
+};
 use serde::{Deserialize, Serialize};
 
 use super::coupling::{add_quadratic, Coupling, Message, Penalties, Side};
@@ -28,21 +31,77 @@ pub(crate) const M_R: usize = 4;
 pub(crate) const M_NEXT: usize = 5;
 pub(crate) const T_NEXT: usize = 6;
 
-/// A building's place in the line, derived from its position.
+/// A building's place in the network, derived from the topology.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Role {
-    /// Next to the producer: T_in, ṁ_F are the producer's set-points.
+    /// The root, next to the producer: T_in, ṁ_F are the producer's
+    /// set-points.
     pub first: bool,
-    /// At the far end: owns the bypass; ṁ_next = ṁ_O = ṁ_B, T_next = T_B.
+    /// A leaf: owns a bypass; ṁ_next = ṁ_O = ṁ_B, T_next = T_B.
     pub last: bool,
+    /// Its children (0 for a leaf, 1 on a line): one edge each, with its
+    /// own ṁ_O, ṁ_next and T_next.
+    pub children: usize,
 }
 
 impl Role {
     /// The role of building `index` in a line of `buildings`.
     pub fn of(index: usize, buildings: usize) -> Self {
+        let last = index + 1 == buildings;
         Role {
             first: index == 0,
-            last: index + 1 == buildings,
+            last,
+            children: usize::from(!last),
+        }
+    }
+
+    /// The role of building `index` in a tree.
+    pub fn in_tree(topology: &Topology, index: usize) -> Self {
+        Role {
+            first: topology.parent(index).is_none(),
+            last: topology.is_leaf(index),
+            children: topology.children(index).len(),
+        }
+    }
+
+    /// The flows leaving its supply node besides its own user's: one per
+    /// child, or a leaf's bypass.
+    pub(crate) fn outlets(self) -> usize {
+        if self.last {
+            1
+        } else {
+            self.children
+        }
+    }
+
+    /// Input index of ṁ_O towards child `j` (a leaf's: its bypass ṁ_B).
+    /// Child 0's inputs sit where the line's one successor's do, the other
+    /// children's after them, three each.
+    pub(crate) fn out_flow(self, j: usize) -> usize {
+        if j == 0 {
+            M_O
+        } else {
+            7 + 3 * (j - 1)
+        }
+    }
+
+    /// Input index of ṁ_next from child `j` (a leaf's: its bypass ṁ_B).
+    pub(crate) fn next_flow(self, j: usize) -> usize {
+        if self.last {
+            M_O
+        } else if j == 0 {
+            M_NEXT
+        } else {
+            8 + 3 * (j - 1)
+        }
+    }
+
+    /// Input index of T_next from child `j` (not for a leaf).
+    pub(crate) fn next_temp(self, j: usize) -> usize {
+        if j == 0 {
+            T_NEXT
+        } else {
+            9 + 3 * (j - 1)
         }
     }
 
@@ -60,16 +119,7 @@ impl Role {
         if self.last {
             5
         } else {
-            7
-        }
-    }
-
-    /// Input index of ṁ_next.
-    fn next_flow(self) -> usize {
-        if self.last {
-            M_O
-        } else {
-            M_NEXT
+            4 + 3 * self.children
         }
     }
 }
@@ -92,16 +142,17 @@ pub struct LocalData {
 
 /// The t = 0 guess (SPEC §3.3): every user 1 kg/s, no bypass flow, states
 /// held, neighbour temperatures from the measurements.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, PartialEq)]
 pub(crate) struct ColdStart {
     /// ṁ_F [kg/s].
     pub inflow_kg_s: f64,
-    /// ṁ_O [kg/s].
-    pub outflow_kg_s: f64,
-    /// T_in: the predecessor's measured T_F, or the applied T_HP [K].
+    /// ṁ_O towards each child [kg/s] (none for a leaf, whose bypass
+    /// starts at 0).
+    pub outflows_kg_s: Vec<f64>,
+    /// T_in: the parent's measured T_F, or the applied T_HP [K].
     pub inlet_temp_k: f64,
-    /// T_next: the successor's measured T_R (unused for the last) [K].
-    pub next_temp_k: f64,
+    /// T_next: each child's measured T_R [K].
+    pub next_temps_k: Vec<f64>,
 }
 
 /// The prediction model of one building: §1.3 for its own segments, the
@@ -138,13 +189,32 @@ impl Dynamics for LocalModel {
             service_return_k: x[S3],
             return_k: x[R],
         };
-        let next_temp = if self.role.last { x[BYPASS] } else { u[T_NEXT] };
+        // The streams into R: the bypass, or every child's return (held
+        // on the stack for up to INLINE_CHILDREN children).
+        const INLINE_CHILDREN: usize = 8;
+        let role = self.role;
+        let mut inline = [inflow(0.0, 0.0); INLINE_CHILDREN];
+        let many: Vec<Inflow>;
+        let returns: &[Inflow] = if role.last {
+            inline[0] = inflow(u[M_O], x[BYPASS]);
+            &inline[..1]
+        } else if role.children <= INLINE_CHILDREN {
+            for (j, slot) in inline.iter_mut().take(role.children).enumerate() {
+                *slot = inflow(u[role.next_flow(j)], u[role.next_temp(j)]);
+            }
+            &inline[..role.children]
+        } else {
+            many = (0..role.children)
+                .map(|j| inflow(u[role.next_flow(j)], u[role.next_temp(j)]))
+                .collect();
+            &many
+        };
         let flows = BuildingFlows {
             supply_kg_s: u[M_F],
             user_kg_s: u[M_U],
             return_kg_s: u[M_R],
             inlet: inflow(u[M_F], u[T_IN]),
-            next: inflow(u[self.role.next_flow()], next_temp),
+            returns,
         };
         let rates = self
             .coefficients
@@ -180,10 +250,16 @@ pub(crate) struct BuildingProblem {
 }
 
 impl BuildingProblem {
-    /// Building `index` of `network` (the network is read once here; the
-    /// problem keeps only what the building owns).
-    pub fn new(network: &Network, index: usize, sample_time_s: f64, tuning: DmpcTuning) -> Self {
-        let role = Role::of(index, network.building_count());
+    /// Building `index` of `network`, placed by `topology` (the network is
+    /// read once here; the problem keeps only what the building owns).
+    pub fn new(
+        network: &Network,
+        topology: &Topology,
+        index: usize,
+        sample_time_s: f64,
+        tuning: DmpcTuning,
+    ) -> Self {
+        let role = Role::in_tree(topology, index);
         let building = network.buildings[index].clone();
         let p = &network.producer;
         BuildingProblem {
@@ -191,7 +267,7 @@ impl BuildingProblem {
             water: network.water,
             max_user_flow_kg_s: max_user_flow_kg_s(&network.water, &building),
             building,
-            bypass: Volume::of_pipe(&network.water, &network.bypass),
+            bypass: Volume::of_pipe(&network.water, network.bypass_of(index)),
             producer_temp_k: (p.min_supply_temp_k, p.max_supply_temp_k),
             producer_max_flow_kg_s: p.max_flow_kg_s,
             sample_time_s,
@@ -306,18 +382,19 @@ impl BuildingProblem {
                 h.upper[input(step, T_IN)] = hi;
                 h.upper[input(step, M_F)] = self.producer_max_flow_kg_s;
             }
-            // ṁ_F = ṁ_U + ṁ_O and ṁ_R = ṁ_U + ṁ_next.
+            // ṁ_F = ṁ_U + Σ ṁ_O and ṁ_R = ṁ_U + Σ ṁ_next (over the
+            // children, or a leaf's bypass).
             let at = |j| input(step, j);
+            let mut supply = vec![(at(M_F), 1.0), (at(M_U), -1.0)];
+            supply.extend((0..role.outlets()).map(|j| (at(role.out_flow(j)), -1.0)));
             h.equalities.push(LinearRow {
-                terms: vec![(at(M_F), 1.0), (at(M_U), -1.0), (at(M_O), -1.0)],
+                terms: supply,
                 rhs: 0.0,
             });
+            let mut ret = vec![(at(M_R), 1.0), (at(M_U), -1.0)];
+            ret.extend((0..role.outlets()).map(|j| (at(role.next_flow(j)), -1.0)));
             h.equalities.push(LinearRow {
-                terms: vec![
-                    (at(M_R), 1.0),
-                    (at(M_U), -1.0),
-                    (at(role.next_flow()), -1.0),
-                ],
+                terms: ret,
                 rhs: 0.0,
             });
         }
@@ -359,17 +436,26 @@ impl BuildingProblem {
         for _ in 0..k {
             z.extend_from_slice(&local.measured_k);
         }
-        let user = start.inflow_kg_s - start.outflow_kg_s;
+        let role = self.role;
+        let outflow: f64 = start.outflows_kg_s.iter().sum();
+        let user = start.inflow_kg_s - outflow;
         for _ in 0..k {
             let mut u = vec![0.0; nu];
             u[M_U] = user;
             u[T_IN] = start.inlet_temp_k;
             u[M_F] = start.inflow_kg_s;
-            u[M_O] = start.outflow_kg_s;
-            u[M_R] = user + start.outflow_kg_s;
-            if !self.role.last {
-                u[M_NEXT] = start.outflow_kg_s;
-                u[T_NEXT] = start.next_temp_k;
+            u[M_R] = user + outflow;
+            if !role.last {
+                for (j, (&m, &t)) in start
+                    .outflows_kg_s
+                    .iter()
+                    .zip(&start.next_temps_k)
+                    .enumerate()
+                {
+                    u[role.out_flow(j)] = m;
+                    u[role.next_flow(j)] = m;
+                    u[role.next_temp(j)] = t;
+                }
             }
             z.extend(u);
         }
@@ -403,14 +489,15 @@ impl BuildingProblem {
         let state = |step: usize, i: usize| (step - 1) * nx + i;
         let input = |step: usize, j: usize| k * nx + step * nu + j;
         let per_step = |f: &dyn Fn(usize) -> usize| (0..k).map(f).collect::<Vec<_>>();
+        let role = self.role;
         match side {
-            Side::Downstream => {
-                debug_assert!(!self.role.last);
+            Side::Downstream(j) => {
+                debug_assert!(j < role.children);
                 [
-                    per_step(&|s| input(s, M_O)),
+                    per_step(&|s| input(s, role.out_flow(j))),
                     per_step(&|s| state(s + 1, F)),
-                    per_step(&|s| input(s, M_NEXT)),
-                    per_step(&|s| input(s, T_NEXT)),
+                    per_step(&|s| input(s, role.next_flow(j))),
+                    per_step(&|s| input(s, role.next_temp(j))),
                 ]
             }
             Side::Upstream => {
@@ -447,7 +534,7 @@ impl BuildingProblem {
     ) {
         let sign = match side {
             Side::Upstream => -1.0,
-            Side::Downstream => 1.0,
+            Side::Downstream(_) => 1.0,
         };
         let shared = message.shared.as_array();
         let duals = message.duals.as_array();
@@ -466,7 +553,7 @@ impl BuildingProblem {
     pub fn add_multiplier_terms(&self, h: &mut Horizon, side: Side, duals: &Coupling) {
         let sign = match side {
             Side::Upstream => -1.0,
-            Side::Downstream => 1.0,
+            Side::Downstream(_) => 1.0,
         };
         let duals = duals.as_array();
         for (q, idx) in self.coupling_indices(side).iter().enumerate() {

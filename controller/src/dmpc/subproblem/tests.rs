@@ -19,28 +19,32 @@ fn roles_follow_the_position() {
         Role::of(0, 3),
         Role {
             first: true,
-            last: false
+            last: false,
+            children: 1
         }
     );
     assert_eq!(
         Role::of(1, 3),
         Role {
             first: false,
-            last: false
+            last: false,
+            children: 1
         }
     );
     assert_eq!(
         Role::of(2, 3),
         Role {
             first: false,
-            last: true
+            last: true,
+            children: 0
         }
     );
     assert_eq!(
         Role::of(0, 1),
         Role {
             first: true,
-            last: true
+            last: true,
+            children: 0
         }
     );
     assert_eq!(
@@ -58,10 +62,10 @@ fn the_copies_sit_where_the_coupling_table_says() {
     let net = network();
     let tuning = DmpcTuning::default();
     let k = tuning.horizon_steps;
-    let middle = BuildingProblem::new(&net, 1, 900.0, tuning);
+    let middle = BuildingProblem::new(&net, &net.topology().expect("a line"), 1, 900.0, tuning);
     // z of a middle building: 4 × 6 states then 4 × 7 inputs.
     let z: Vec<f64> = (0..k * 13).map(|i| i as f64).collect();
-    let down = middle.shared(&z, Side::Downstream);
+    let down = middle.shared(&z, Side::Downstream(0));
     let up = middle.shared(&z, Side::Upstream);
     let input = |s: usize, j: usize| (k * 6 + s * 7 + j) as f64;
     for s in 0..k {
@@ -78,7 +82,13 @@ fn the_copies_sit_where_the_coupling_table_says() {
 
 fn middle_start() -> (BuildingProblem, LocalData) {
     let net = network();
-    let problem = BuildingProblem::new(&net, 1, 900.0, DmpcTuning::default());
+    let problem = BuildingProblem::new(
+        &net,
+        &net.topology().expect("a line"),
+        1,
+        900.0,
+        DmpcTuning::default(),
+    );
     let local = LocalData {
         measured_k: vec![323.15, 323.15, 323.15, 289.15, 323.15, 303.15],
         ambient_k: vec![268.15; 5],
@@ -107,7 +117,12 @@ fn the_multiplier_enters_plus_upstream_and_minus_downstream() {
     let k = base.steps;
     // As the upstream side of the edge to its successor: +λ on ṁ_O.
     let mut h = base.clone();
-    problem.add_coupling_terms(&mut h, Side::Downstream, &message(k, 2.0, 3.0), penalties);
+    problem.add_coupling_terms(
+        &mut h,
+        Side::Downstream(0),
+        &message(k, 2.0, 3.0),
+        penalties,
+    );
     let m_o = base.input(0, M_O);
     assert_eq!(h.linear[m_o], 3.0);
     assert_eq!(h.weights[m_o], 3000.0);
@@ -146,9 +161,9 @@ fn a_positive_multiplier_lowers_the_upstream_copy_and_raises_the_downstream_one(
     let k = problem.steps();
     let start = ColdStart {
         inflow_kg_s: 2.0,
-        outflow_kg_s: 1.0,
+        outflows_kg_s: vec![1.0],
         inlet_temp_k: 323.15,
-        next_temp_k: 303.15,
+        next_temps_k: vec![303.15],
     };
     let solve = |side: Side, dual: f64| {
         let mut agent = Agent::new(problem.clone());
@@ -159,18 +174,24 @@ fn a_positive_multiplier_lowers_the_upstream_copy_and_raises_the_downstream_one(
         };
         // The other edge pins the remaining copies where they are.
         let other = match side {
-            Side::Upstream => Side::Downstream,
-            Side::Downstream => Side::Upstream,
+            Side::Upstream => Side::Downstream(0),
+            Side::Downstream(_) => Side::Upstream,
         };
         let pin = Message {
             shared: problem.shared(&agent.plan, other),
             duals: Coupling::zeros(k),
         };
         let (up, down) = match side {
-            Side::Upstream => (Some(&m), Some(&pin)),
-            Side::Downstream => (Some(&pin), Some(&m)),
+            Side::Upstream => (m, pin),
+            Side::Downstream(_) => (pin, m),
         };
-        let solved = agent.solve(&local, up, down, penalties, &SqpSettings::default());
+        let solved = agent.solve(
+            &local,
+            Some(&up),
+            std::slice::from_ref(&down),
+            penalties,
+            &SqpSettings::default(),
+        );
         assert!(solved.termination.is_converged(), "{solved:?}");
         agent.shared(side).supply_flow_kg_s[0]
     };
@@ -180,8 +201,8 @@ fn a_positive_multiplier_lowers_the_upstream_copy_and_raises_the_downstream_one(
         down_pushed > down_free + 1e-3,
         "{down_free} → {down_pushed}"
     );
-    let up_free = solve(Side::Downstream, 0.0);
-    let up_pushed = solve(Side::Downstream, 500.0);
+    let up_free = solve(Side::Downstream(0), 0.0);
+    let up_pushed = solve(Side::Downstream(0), 500.0);
     assert!(up_pushed < up_free - 1e-3, "{up_free} → {up_pushed}");
 }
 
