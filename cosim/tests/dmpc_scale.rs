@@ -1,30 +1,22 @@
-//! DMPC at scale (SPEC §6.3) under the default coordination (ALADIN): the
-//! scale scenarios `line-10` and `line-30` (10 h, SPEC §6.1) with the CMPC
-//! oracle of every step (`--cmpc-gap`), `line-10` on one and on two
-//! threads, byte for byte, and their closed loops against CMPC's.
+//! DMPC at scale (SPEC §6.3, §6.4) under the default coordination
+//! (ALADIN): the scale scenarios `line-10` and `line-30` (10 h, SPEC §6.1)
+//! and the trees `tree-7` and `tree-40` with the CMPC oracle of every step
+//! (`--cmpc-gap`), `line-10` on one and on two threads, byte for byte, and
+//! their closed loops against CMPC's.
 
 use std::collections::HashMap;
 use std::fs;
 use std::path::Path;
 
 mod common;
-use common::{dhn, repo, text};
+use common::{repo, run_quiet};
 
-/// Runs a scale scenario with the oracle on `threads` threads into `out`.
+/// Runs a scenario (`scenarios/<name>.json`) with the oracle on `threads`
+/// threads into `out`.
 fn run(name: &str, threads: usize, out: &Path) {
-    let scenario = repo().join(format!("scenarios/scale/{name}.json"));
+    let scenario = repo().join(format!("scenarios/{name}.json"));
     let threads = threads.to_string();
-    let output = dhn(&[
-        "run",
-        scenario.to_str().expect("utf-8"),
-        "--out",
-        out.to_str().expect("utf-8"),
-        "--quiet",
-        "--cmpc-gap",
-        "--threads",
-        &threads,
-    ]);
-    assert!(output.status.success(), "{name}: {}", text(&output.stderr));
+    run_quiet(&scenario, out, &["--cmpc-gap", "--threads", &threads]);
 }
 
 /// The figures of issue 11 from a run's outputs, over the steps from 1 h on
@@ -97,8 +89,8 @@ fn check(name: &str, f: &Figures, mean_rounds: f64) {
 fn line_10_reaches_the_centralized_optimum_on_any_thread_count() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let (one, two) = (tmp.path().join("one"), tmp.path().join("two"));
-    run("line-10", 1, &one);
-    run("line-10", 2, &two);
+    run("scale/line-10", 1, &one);
+    run("scale/line-10", 2, &two);
     let results = |dir: &Path| fs::read(dir.join("results.csv")).expect("results.csv");
     assert!(
         results(&one) == results(&two),
@@ -108,43 +100,76 @@ fn line_10_reaches_the_centralized_optimum_on_any_thread_count() {
     assert!(coordination(&one) == coordination(&two));
     check("line-10", &figures(&one), 10.0);
 
-    as_good_as_cmpc("line-10", &one, tmp.path());
+    as_good_as_cmpc("scale/cmpc-line-10", &one, tmp.path());
 }
 
 /// Closed loop: the worst building's discomfort of the DMPC run in `dmpc`
-/// within 5 % of the CMPC run of the same scenario (run into `dir`).
-fn as_good_as_cmpc(name: &str, dmpc: &Path, dir: &Path) {
+/// within 5 % of the CMPC run of the same scenario (`scenarios/<cmpc>.json`,
+/// run into `dir`); returns the DMPC run's summary.
+fn as_good_as_cmpc(cmpc_name: &str, dmpc: &Path, dir: &Path) -> serde_json::Value {
+    let name = cmpc_name;
     let cmpc = dir.join("cmpc");
-    let scenario = repo().join(format!("scenarios/scale/cmpc-{name}.json"));
-    let output = dhn(&[
-        "run",
-        scenario.to_str().expect("utf-8"),
-        "--out",
-        cmpc.to_str().expect("utf-8"),
-        "--quiet",
-    ]);
-    assert!(output.status.success(), "{}", text(&output.stderr));
-    let worst = |dir: &Path| {
-        let summary: serde_json::Value =
-            serde_json::from_str(&fs::read_to_string(dir.join("summary.json")).expect("summary"))
-                .expect("json");
-        summary["metrics"]["max_discomfort_k_h"]
+    run_quiet(
+        &repo().join(format!("scenarios/{cmpc_name}.json")),
+        &cmpc,
+        &[],
+    );
+    let summary = |dir: &Path| -> serde_json::Value {
+        serde_json::from_str(&fs::read_to_string(dir.join("summary.json")).expect("summary"))
+            .expect("json")
+    };
+    let worst = |s: &serde_json::Value| {
+        s["metrics"]["max_discomfort_k_h"]
             .as_f64()
             .expect("discomfort")
     };
-    let (dmpc, centralized) = (worst(dmpc), worst(&cmpc));
-    eprintln!("{name}: worst discomfort DMPC {dmpc} K h, CMPC {centralized} K h");
+    let (dmpc, centralized) = (summary(dmpc), summary(&cmpc));
+    let (dmpc_worst, cmpc_worst) = (worst(&dmpc), worst(&centralized));
+    eprintln!("{name}: worst discomfort DMPC {dmpc_worst} K h, CMPC {cmpc_worst} K h");
     assert!(
-        dmpc <= 1.05 * centralized,
-        "{name}: worst discomfort DMPC {dmpc} K h, CMPC {centralized} K h"
+        dmpc_worst <= 1.05 * cmpc_worst,
+        "{name}: worst discomfort DMPC {dmpc_worst} K h, CMPC {cmpc_worst} K h"
     );
+    dmpc
 }
 
 #[test]
 fn line_30_reaches_the_centralized_optimum() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let out = tmp.path().join("dmpc");
-    run("line-30", 2, &out);
+    run("scale/line-30", 2, &out);
     check("line-30", &figures(&out), 11.0);
-    as_good_as_cmpc("line-30", &out, tmp.path());
+    as_good_as_cmpc("scale/cmpc-line-30", &out, tmp.path());
+}
+
+/// A tree DMPC run against its CMPC run, and no building starving: every
+/// branch's largest fall below its initial temperature (reported per
+/// branch in `summary.json`) under `fall_k`.
+fn tree(name: &str, cmpc: &str, mean_rounds: f64, fall_k: f64) {
+    let tmp = tempfile::tempdir().expect("temp dir");
+    let out = tmp.path().join("dmpc");
+    run(name, 2, &out);
+    check(name, &figures(&out), mean_rounds);
+    let summary = as_good_as_cmpc(cmpc, &out, tmp.path());
+    let branches = summary["metrics"]["branches"]
+        .as_array()
+        .expect("a tree's summary reports its branches");
+    assert!(!branches.is_empty());
+    for b in branches {
+        let fall = b["max_fall_below_initial_k"].as_f64().expect("fall");
+        eprintln!("{name}: branch {} falls at most {fall} K", b["root"]);
+        assert!(fall < fall_k, "{name}: branch {b}");
+    }
+}
+
+#[test]
+fn tree_7_reaches_the_centralized_optimum() {
+    // Measured: 97 % within 1 %, 3.3 rounds, largest fall 0.30 K.
+    tree("tree/dmpc-10h", "tree/cmpc-10h", 10.0, 1.0);
+}
+
+#[test]
+fn tree_40_reaches_the_centralized_optimum() {
+    // Measured: 100 % within 1 %, 3.7 rounds, largest fall 0.38 K.
+    tree("tree/dmpc-40-10h", "tree/cmpc-40-10h", 10.0, 1.0);
 }

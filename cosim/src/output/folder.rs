@@ -24,7 +24,7 @@ use fs4::FileExt;
 pub const LOCK_FILE: &str = ".lock";
 
 /// Every file `dhn run` writes into its folder (besides `instances/`).
-pub const OUTPUT_FILES: [&str; 17] = [
+pub const OUTPUT_FILES: [&str; 19] = [
     "results.csv",
     "timings.csv",
     "summary.json",
@@ -42,6 +42,8 @@ pub const OUTPUT_FILES: [&str; 17] = [
     "user_flows.svg",
     "producer.png",
     "producer.svg",
+    "branches.png",
+    "branches.svg",
 ];
 
 /// The folder of `--dump-instances`.

@@ -58,8 +58,58 @@ pub struct Metrics {
     pub heat_from_producer_kwh: f64,
     /// η = ∫ Σ Q_b dt / ∫ Q_HP dt.
     pub efficiency: Option<f64>,
+    /// On a tree, per branch (each child of the root with its subtree):
+    /// its worst discomfort and largest fall; empty (and not written) for
+    /// a line.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub branches: Vec<BranchMetrics>,
     /// Per building, in network order.
     pub buildings: Vec<BuildingMetrics>,
+}
+
+/// The aggregates of one branch of a tree: a child of the root and its
+/// subtree.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct BranchMetrics {
+    /// The branch's first building (a child of the root).
+    pub root: String,
+    /// Its buildings, in pre-order.
+    pub buildings: Vec<String>,
+    /// The largest discomfort in the branch [K h].
+    pub max_discomfort_k_h: f64,
+    /// The largest fall below the initial temperature in the branch [K].
+    pub max_fall_below_initial_k: f64,
+}
+
+impl Metrics {
+    /// Adds the per-branch aggregates of a tree (nothing for a line).
+    pub fn with_branches(mut self, topology: &models::Topology) -> Self {
+        if topology.is_line() || self.buildings.len() != topology.len() {
+            return self;
+        }
+        let of = |ids: &[usize], key: fn(&BuildingMetrics) -> f64| {
+            ids.iter()
+                .map(|&i| key(&self.buildings[i]))
+                .fold(0.0, f64::max)
+        };
+        self.branches = topology
+            .children(topology.root())
+            .iter()
+            .map(|&c| {
+                let ids = topology.subtree(c);
+                BranchMetrics {
+                    root: self.buildings[c].name.clone(),
+                    buildings: ids
+                        .iter()
+                        .map(|&i| self.buildings[i].name.clone())
+                        .collect(),
+                    max_discomfort_k_h: of(ids, |b| b.discomfort_k_h),
+                    max_fall_below_initial_k: of(ids, |b| b.max_fall_below_initial_k),
+                }
+            })
+            .collect();
+        self
+    }
 }
 
 /// The series of one building at t_0..t_n.
@@ -154,6 +204,7 @@ pub fn compute(buildings: &[BuildingSeries<'_>], producer_heat_w: &[f64], dt_s: 
         heat_to_buildings_kwh: to_buildings_j / 3.6e6,
         heat_from_producer_kwh: from_producer_j / 3.6e6,
         efficiency,
+        branches: Vec::new(),
         buildings: per_building,
     }
 }
@@ -305,5 +356,36 @@ mod tests {
             "{text}"
         );
         assert!(at("\"efficiency\"") < at("\"buildings\""), "{text}");
+    }
+
+    #[test]
+    fn a_tree_reports_each_branch_of_the_root() {
+        // A feeds B (→ C) and D; C falls 2 K, D lacks 1 K for one hour.
+        let names = ["A", "B", "C", "D"];
+        let temps = [
+            vec![291.0, 291.0],
+            vec![291.0, 291.0],
+            vec![291.0, 289.0],
+            vec![290.0, 290.0],
+        ];
+        let set = vec![291.0; 2];
+        let heat = vec![0.0; 2];
+        let series: Vec<BuildingSeries<'_>> = (0..4)
+            .map(|i| BuildingSeries {
+                name: names[i],
+                temp_k: &temps[i],
+                setpoint_k: &set,
+                heat_w: &heat,
+            })
+            .collect();
+        let topology =
+            models::Topology::from_parents(&[None, Some(0), Some(1), Some(0)]).expect("a tree");
+        let m = compute(&series, &heat, 3600.0).with_branches(&topology);
+        assert_eq!(m.branches.len(), 2);
+        assert_eq!(m.branches[0].buildings, ["B", "C"]);
+        assert_relative_eq!(m.branches[0].max_fall_below_initial_k, 2.0);
+        assert_relative_eq!(m.branches[1].max_discomfort_k_h, 1.0);
+        let line = compute(&series, &heat, 3600.0).with_branches(&models::Topology::line(4));
+        assert!(line.branches.is_empty());
     }
 }

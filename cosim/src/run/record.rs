@@ -106,6 +106,7 @@ impl Record {
                     &self.column(p.producer_heat),
                     scenario.sample_time_s,
                 )
+                .with_branches(&scenario.topology)
             }
             None => metrics::compute(&[], &[], scenario.sample_time_s),
         };
@@ -184,6 +185,18 @@ pub(super) fn draw_plots(
         producer_flow_kg_s: &producer_flow,
     };
     plots::draw(out_dir, &data)?;
+    let topology = &scenario.topology;
+    if !topology.is_line() {
+        let branches: Vec<plots::Branch> = topology
+            .children(topology.root())
+            .iter()
+            .map(|&c| plots::Branch {
+                root: names[c].clone(),
+                buildings: topology.subtree(c).to_vec(),
+            })
+            .collect();
+        plots::draw_branches(out_dir, &data, &branches)?;
+    }
     if let Some((method, max_iterations)) = record
         .coordination_method
         .filter(|_| !record.coordination.is_empty())

@@ -41,6 +41,25 @@ pub fn dhn(args: &[&str]) -> Output {
     limited::run_limited(args, &limited::Limits::default())
 }
 
+/// `dhn run SCENARIO --out OUT --quiet EXTRA…`, which must succeed.
+pub fn run_quiet(scenario: &Path, out: &Path, extra: &[&str]) {
+    let mut args = vec![
+        "run",
+        scenario.to_str().expect("utf-8"),
+        "--out",
+        out.to_str().expect("utf-8"),
+        "--quiet",
+    ];
+    args.extend_from_slice(extra);
+    let output = dhn(&args);
+    assert!(
+        output.status.success(),
+        "{}: {}",
+        scenario.display(),
+        text(&output.stderr)
+    );
+}
+
 pub fn text(bytes: &[u8]) -> String {
     String::from_utf8_lossy(bytes).into_owned()
 }

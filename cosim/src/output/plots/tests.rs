@@ -254,3 +254,49 @@ fn thirty_buildings_are_drawn_as_a_band_and_heat_maps() {
     );
     read(&files, "producer");
 }
+
+#[test]
+fn a_tree_gets_one_panel_per_branch() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let t = [0.0, 900.0];
+    let temp = [289.15, 290.0];
+    let set = [291.15, 291.15];
+    let flow = [0.0, 4.0];
+    let names = ["A", "B", "C"];
+    let data = PlotData {
+        time_s: &t,
+        duration_s: 900.0,
+        buildings: names
+            .iter()
+            .map(|name| BuildingTrace {
+                name,
+                temp_k: &temp,
+                setpoint_k: &set,
+                user_flow_kg_s: &flow,
+            })
+            .collect(),
+        supply_temp_k: &temp,
+        producer_flow_kg_s: &flow,
+    };
+    let branches = [
+        Branch {
+            root: "B".to_owned(),
+            buildings: vec![1],
+        },
+        Branch {
+            root: "C".to_owned(),
+            buildings: vec![2],
+        },
+    ];
+    let files = draw_branches(dir.path(), &data, &branches).expect("plots");
+    assert_eq!(files.len(), 2);
+    let (_, svg) = read(&files, "branches");
+    assert!(
+        svg.contains("Branch B") && svg.contains("Branch C"),
+        "a panel each"
+    );
+    assert!(
+        svg.contains("T_b C") && !svg.contains("T_b A"),
+        "the root is in no branch"
+    );
+}
