@@ -327,9 +327,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
             };
             let network = cosim::network::write_generated(&template, shape, &out)?;
             let names = &network.buildings;
-            let leaves = network.topology().map_or(0, |t| t.leaves().len());
+            let leaves = match network.topology().map_or(0, |t| t.leaves().len()) {
+                1 => "1 leaf".to_owned(),
+                n => format!("{n} leaves"),
+            };
             println!(
-                "wrote {}: {shape} from {} ({} buildings {} … {}, {leaves} leaves, producer limit {} kg/s)",
+                "wrote {}: {shape} from {} ({} buildings {} … {}, {leaves}, producer limit {} kg/s)",
                 out.display(),
                 template.display(),
                 names.len(),

@@ -254,14 +254,17 @@ impl Network {
                             ModelError::invalid(
                                 &format!("buildings[{i}].parent"),
                                 &format!("{name:?}"),
-                                "the name of a building of this network",
+                                &format!(
+                                    "the name of a building of this network ({} names a parent that is not one)",
+                                    b.name
+                                ),
                             )
                         })
                     })
                     .transpose()
             })
             .collect::<Result<Vec<_>, _>>()?;
-        Topology::from_parents(&parents)
+        Topology::from_named_parents(&parents, &|i| format!("{:?}", self.buildings[i].name))
     }
 
     /// The prefix of the FMU variables of bypass `j` (in

@@ -50,6 +50,15 @@ impl Topology {
     /// problem: a parent out of range, a building its own parent, no root
     /// or two roots, a cycle.
     pub fn from_parents(parents: &[Option<usize>]) -> Result<Self, ModelError> {
+        Self::from_named_parents(parents, &|i| i.to_string())
+    }
+
+    /// [`Topology::from_parents`] with the buildings named by `name` in
+    /// the errors (`buildings[2].parent = "B"`: building C …).
+    pub(crate) fn from_named_parents(
+        parents: &[Option<usize>],
+        name: &dyn Fn(usize) -> String,
+    ) -> Result<Self, ModelError> {
         let n = parents.len();
         let field = |i: usize| format!("buildings[{i}].parent");
         for (i, p) in parents.iter().enumerate() {
@@ -64,8 +73,8 @@ impl Topology {
                 Some(p) if p == i => {
                     return Err(ModelError::invalid(
                         &field(i),
-                        &p.to_string(),
-                        "another building (a building cannot feed itself)",
+                        &name(p),
+                        &format!("another building ({} cannot feed itself)", name(i)),
                     ))
                 }
                 _ => {}
@@ -87,7 +96,9 @@ impl Topology {
                     &field(*second),
                     "absent",
                     &format!(
-                        "a parent: buildings[{first}] is already the root (one building without a parent)"
+                        "a parent for {}: {} (buildings[{first}]) is already the root, the one building without a parent",
+                        name(*second),
+                        name(*first)
                     ),
                 ))
             }
@@ -104,8 +115,11 @@ impl Topology {
             if parents[at].is_some() {
                 return Err(ModelError::invalid(
                     &field(start),
-                    &parents[start].map_or_else(String::new, |p| p.to_string()),
-                    "a chain of parents that ends at the root (this one runs in a cycle)",
+                    &parents[start].map_or_else(String::new, name),
+                    &format!(
+                        "a chain of parents from {} that ends at the root (it runs in a cycle)",
+                        name(start)
+                    ),
                 ));
             }
         }
