@@ -138,7 +138,7 @@ fn line_30_reaches_the_centralized_optimum() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let out = tmp.path().join("dmpc");
     run("scale/line-30", 2, &out);
-    check("line-30", &figures(&out), 11.0);
+    check("line-30", &figures(&out), 10.0);
     as_good_as_cmpc("scale/cmpc-line-30", &out, tmp.path());
 }
 

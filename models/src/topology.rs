@@ -279,6 +279,17 @@ impl Topology {
         crate::StateLayout::with_leaves(self.len(), self.leaves.len())
     }
 
+    /// The number of levels: 1 for a lone building, N for a line, the
+    /// longest chain of parents from a leaf to the root, counted in
+    /// buildings.
+    pub fn depth(&self) -> usize {
+        let mut level = vec![0; self.len()];
+        for &b in &self.preorder {
+            level[b] = self.parent[b].map_or(1, |p| level[p] + 1);
+        }
+        level.into_iter().max().unwrap_or(0)
+    }
+
     /// Whether this is the line 0 → 1 → … → N − 1.
     pub fn is_line(&self) -> bool {
         self.parent
@@ -321,6 +332,8 @@ mod tests {
         assert_eq!(t.subtree(1), &[1, 2, 3]);
         assert!(!t.holds_last_leaf(1));
         assert!(t.holds_last_leaf(4));
+        assert_eq!(t.depth(), 4);
+        assert_eq!(Topology::line(30).depth(), 30);
         assert_eq!(t.edges()[3], (0, 4));
         assert_eq!(
             (t.edge_of(4), t.slot(4), t.slot(1)),

@@ -53,9 +53,14 @@ pub struct AladinSettings {
     pub proximal_temp: f64,
     /// Proximal weight ρ_ṁ of the flow inputs [cost/(kg/s)²].
     pub proximal_flow: f64,
-    /// The coupled step's slack penalty μ (large: the couplings nearly
-    /// hard).
-    pub slack_penalty: f64,
+    /// The coupled step's slack penalty μ per level of the network's depth
+    /// (μ = this × depth, the longest chain of buildings from a leaf to the
+    /// root: a slack on every edge of a chain softens the coupling D
+    /// times, so μ grows with D to keep the chain as stiff).
+    pub slack_penalty_per_level: f64,
+    /// The slack penalty μ itself, instead of `slack_penalty_per_level` ×
+    /// depth (large: the couplings nearly hard).
+    pub slack_penalty: Option<f64>,
     /// Stopping: the mismatch and the displacement per coupled temperature
     /// entry [K].
     pub tolerance_temp_k: f64,
@@ -81,7 +86,8 @@ impl Default for AladinSettings {
         AladinSettings {
             proximal_temp: 1e5,
             proximal_flow: 1e5,
-            slack_penalty: 1e5,
+            slack_penalty_per_level: 3e4,
+            slack_penalty: None,
             tolerance_temp_k: 0.02,
             tolerance_flow_kg_s: 0.01,
             tolerance_dual: 1000.0,
@@ -99,7 +105,7 @@ impl AladinSettings {
         for (name, v) in [
             ("proximal_temp", self.proximal_temp),
             ("proximal_flow", self.proximal_flow),
-            ("slack_penalty", self.slack_penalty),
+            ("slack_penalty_per_level", self.slack_penalty_per_level),
             ("tolerance_temp_k", self.tolerance_temp_k),
             ("tolerance_flow_kg_s", self.tolerance_flow_kg_s),
             ("tolerance_dual", self.tolerance_dual),
@@ -107,6 +113,9 @@ impl AladinSettings {
             ("levenberg_max", self.levenberg_max),
         ] {
             positive(name, v)?;
+        }
+        if let Some(mu) = self.slack_penalty {
+            positive("slack_penalty", mu)?;
         }
         if !(self.tolerance_dual_rel >= 0.0 && self.tolerance_dual_rel.is_finite()) {
             return Err(ControllerError::invalid(
@@ -199,6 +208,15 @@ impl Aladin {
             duals: vec![Coupling::zeros(steps); topology.edges().len()],
             topology,
         }
+    }
+
+    /// The coupled step's slack penalty μ: the setting, or its per-level
+    /// value × the network's depth.
+    fn slack_penalty(&self) -> f64 {
+        self.settings.slack_penalty.unwrap_or_else(|| {
+            // Depths are at most a few hundred: the conversion is exact.
+            self.settings.slack_penalty_per_level * self.topology.depth() as f64
+        })
     }
 
     /// Every edge's mismatch r = x_u − x_d of the agents' plans.
@@ -430,7 +448,7 @@ impl Coordinator for Aladin {
                 sens: &sens,
                 mismatch: &mismatch,
                 duals: &self.duals,
-                slack_penalty: self.settings.slack_penalty,
+                slack_penalty: self.slack_penalty(),
                 sigma,
                 steps,
             };
