@@ -62,8 +62,7 @@ fn figures(out: &Path) -> Figures {
 /// What SPEC §6.3 asks of the coordination at every N: within 1 % of the
 /// centralized optimum on 95 % of the steps after the first hour, at most
 /// 30 rounds on any step and at most `mean_rounds` on average after the
-/// first hour (issue 11: 10; measured 3.3 at N = 10 and 10.7 at N = 30,
-/// whose bound has that margin).
+/// first hour (issue 11: 10; measured 3.2 at N = 10 and 2.8 at N = 30).
 fn check(name: &str, f: &Figures, mean_rounds: f64) {
     eprintln!(
         "{name}: within 1 % of CMPC on {:.1} % of the steps after 1 h, mean rounds {:.2}, most {}",
@@ -164,12 +163,12 @@ fn tree(name: &str, cmpc: &str, mean_rounds: f64, fall_k: f64) {
 
 #[test]
 fn tree_7_reaches_the_centralized_optimum() {
-    // Measured: 97 % within 1 %, 3.3 rounds, largest fall 0.30 K.
+    // Measured: 97 % within 1 %, 3.1 rounds, largest fall 0.30 K.
     tree("tree/dmpc-10h", "tree/cmpc-10h", 10.0, 1.0);
 }
 
 #[test]
 fn tree_40_reaches_the_centralized_optimum() {
-    // Measured: 100 % within 1 %, 3.7 rounds, largest fall 0.38 K.
+    // Measured: 100 % within 1 %, 3.8 rounds, largest fall 0.38 K.
     tree("tree/dmpc-40-10h", "tree/cmpc-40-10h", 10.0, 1.0);
 }

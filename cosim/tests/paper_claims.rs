@@ -235,9 +235,9 @@ fn share_within_one_percent_of_cmpc(name: &str, method: Method) -> f64 {
 
 #[test]
 fn cmpc_from_the_dmpc_plan_is_at_most_one_percent_cheaper() {
-    // dmpc-24h under ALADIN is not there yet: 86 % of its steps within 1 %
-    // (13 of 92 steps from 1 h on are 1.4–9 % above the optimum, 11 of them
-    // stopped by the rule).
+    // dmpc-24h under ALADIN is not there yet: 85 % of its steps within 1 %
+    // (14 of 92 steps from 1 h on are 1.4–9.4 % above the optimum, 12 of
+    // them stopped by the rule).
     for (method, names) in [
         (Method::Admm, &["dmpc-10h", "dmpc-24h"][..]),
         (Method::Aladin, &["dmpc-10h"][..]),

@@ -154,7 +154,12 @@ pub fn run_with_controller(
     })?;
     let _folder = OutputFolder::claim(out_dir)?;
     let started = Instant::now();
-    let inexact_solves = controller.dmpc().is_some();
+    // Inexact ADMM stops every subproblem after a few SQP iterations by
+    // design; ALADIN's local solves run to convergence, so theirs are
+    // warned about.
+    let inexact_solves = controller
+        .dmpc()
+        .is_some_and(|d| matches!(d.tuning().coordination, Coordination::Admm(_)));
     let mut record = Record::new(controller.as_controller().name(), inexact_solves);
     record.coordination_method = controller.dmpc().map(|d| {
         let c = &d.tuning().coordination;
