@@ -478,7 +478,8 @@ impl Controller for Cmpc {
                 .map(|(p, z)| p.shifted(z))
                 .collect(),
             None => {
-                let starts = cold_starts(&self.problem.topology, &locals, self.producer_applied);
+                let starts =
+                    cold_starts(&self.problem.topology, &locals, self.producer_applied, 1.0);
                 problems
                     .iter()
                     .zip(&locals)

@@ -104,15 +104,17 @@ pub(crate) fn check_network_controller(
     )
 }
 
-/// The t = 0 guesses of every building (SPEC §3.3): every user 1 kg/s (a
-/// building's inflow is its subtree's size), no bypass flow, states held,
-/// neighbour temperatures from the measurements.
+/// The t = 0 guesses of every building (SPEC §3.3): every user
+/// `user_flow_kg_s` (SPEC: 1 kg/s; a building's inflow is that times its
+/// subtree's size), no bypass flow, states held, neighbour temperatures
+/// from the measurements.
 pub(crate) fn cold_starts(
     topology: &Topology,
     locals: &[LocalData],
     producer_applied: (f64, f64),
+    user_flow_kg_s: f64,
 ) -> Vec<ColdStart> {
-    let size = |i: usize| topology.subtree(i).len() as f64;
+    let size = |i: usize| user_flow_kg_s * topology.subtree(i).len() as f64;
     (0..locals.len())
         .map(|i| ColdStart {
             inflow_kg_s: size(i),
@@ -291,7 +293,17 @@ impl Controller for Dmpc {
                 .map(|a| a.problem.shifted(&a.plan))
                 .collect()
         } else {
-            let starts = cold_starts(&self.topology, &locals, self.producer_applied);
+            let max_user = self
+                .agents
+                .iter()
+                .map(|a| a.problem.max_user_flow_kg_s())
+                .fold(f64::INFINITY, f64::min);
+            let user_flow = self.coordinator.cold_start_user_flow_kg_s(
+                self.producer_applied.1,
+                locals.len(),
+                max_user,
+            );
+            let starts = cold_starts(&self.topology, &locals, self.producer_applied, user_flow);
             self.agents
                 .iter()
                 .zip(&locals)

@@ -216,4 +216,17 @@ pub trait Coordinator: std::fmt::Debug + Send {
     /// Moves the carried state (multipliers, penalties) one step on (the
     /// warm start of the next decision).
     fn shift(&mut self);
+
+    /// Every user's flow in the t = 0 guess [kg/s], given the producer flow
+    /// applied before t = 0, the number of buildings and the smallest
+    /// ṁ_U^max among them: SPEC §3.3's 1 kg/s unless the method says
+    /// otherwise.
+    fn cold_start_user_flow_kg_s(
+        &self,
+        _producer_applied_kg_s: f64,
+        _buildings: usize,
+        _max_user_flow_kg_s: f64,
+    ) -> f64 {
+        1.0
+    }
 }
