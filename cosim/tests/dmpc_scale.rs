@@ -169,6 +169,6 @@ fn tree_7_reaches_the_centralized_optimum() {
 
 #[test]
 fn tree_40_reaches_the_centralized_optimum() {
-    // Measured: 100 % within 1 %, 3.8 rounds, largest fall 0.38 K.
+    // Measured: 100 % within 1 %, 3.6 rounds, largest fall 0.38 K.
     tree("tree/dmpc-40-10h", "tree/cmpc-40-10h", 10.0, 1.0);
 }
