@@ -1,5 +1,5 @@
 //! ALADIN (Houska, Frasch, Diehl, SIAM J. Optim. 2016) with the coupled
-//! step solved by an elimination sweep along the line of buildings (SPEC
+//! step solved by an elimination sweep along the tree of buildings (SPEC
 //! §6.3). One round:
 //!
 //! 1. **Local steps**, in parallel: every building i solves its own NLP
@@ -15,10 +15,11 @@
 //!    g_i, its mass balances, its bounds and inequalities with their
 //!    distances at y_i, its coupled quantities' rows A_i).
 //! 4. **The coupled step**: the QP of [`super::qp`] (couplings softened by a
-//!    slack with penalty μ, inequalities kept as inequalities), solved by an
+//!    slack with penalty μ ∝ the network's depth, inequalities kept as
+//!    inequalities), solved by an
 //!    interior-point method whose every Newton system is one elimination
-//!    sweep from the far end to the producer and one substitution sweep
-//!    back: a building sends its predecessor only the edge's block of its
+//!    sweep from the leaves to the root and one substitution sweep
+//!    back: a building sends its parent only the edge's block of its
 //!    inverse (4K × 4K) and a 4K-vector, and gets back the change of its
 //!    coupled quantities (4K). A pivot without the inertia of a convex
 //!    problem is regularized by its own building.

@@ -7,7 +7,7 @@
 //!   subproblems with augmented-Lagrangian terms, both variants.
 //! * [`Aladin`] — ALADIN (SPEC §6.3): parallel local solves with a
 //!   proximal term, then a coupled Newton step solved by an elimination
-//!   sweep along the line of buildings, with neighbour-only messages.
+//!   sweep along the tree of buildings (a line is one), with neighbour-only messages.
 //!
 //! A method is chosen by `controller.tuning.coordination`
 //! ([`Coordination`]).

@@ -1,4 +1,4 @@
-//! ALADIN's coupled QP (SPEC §6.3), solved along the line of buildings
+//! ALADIN's coupled QP (SPEC §6.3, §6.4), solved along the tree of buildings
 //! with neighbour-only messages:
 //!
 //! ```text
@@ -10,15 +10,15 @@
 //! ```
 //!
 //! by a primal–dual interior-point method whose every Newton system is one
-//! elimination sweep from the far end to the first building and one
+//! elimination sweep from the leaves to the root and one
 //! substitution sweep back ([`Pivot`]): a building eliminates its inputs,
-//! its mass balances and the rows of the edge to its predecessor and sends
-//! the predecessor the edge's block of its inverse and a vector (4K × 4K,
-//! 4K); the predecessor sends back the change of its coupled quantities. Its
+//! its mass balances and the rows of the edge to its parent and sends the
+//! parent the edge's block of its inverse and a vector (4K × 4K, 4K); the
+//! parent sends back the change of its coupled quantities. Its
 //! inequalities stay inside the building: their slacks t and multipliers z
 //! enter its pivot as Gᵀ (z/t) G. The step length (fraction to the
 //! boundary) and the barrier parameter are minima and sums over the
-//! buildings, a scalar each way along the line.
+//! buildings, a scalar each way along the tree.
 //!
 //! SPEC §6.3 holds the local solutions' active constraints as equalities;
 //! a step across a constraint that was not active is then unbounded, and a
@@ -73,7 +73,7 @@ pub(super) struct QpSolution {
     pub regularized: usize,
 }
 
-/// What a building sends its predecessor in the elimination sweep: the
+/// What a building sends its parent in the elimination sweep: the
 /// edge's block of its pivot's inverse and the forward solution's edge part.
 #[derive(Debug, Clone)]
 struct Elimination {
@@ -250,10 +250,10 @@ impl CoupledQp<'_> {
         })
     }
 
-    /// One Newton system: the elimination sweep from the far end to the
-    /// first building and the substitution back, every building's block
+    /// One Newton system: the elimination sweep from the leaves to the
+    /// root and the substitution back, every building's block
     /// `systems[b]` = (A_b, r_u) with its mass balances and the rows of the
-    /// edge to its predecessor. A building whose pivot does not have the
+    /// edge to its parent. A building whose pivot does not have the
     /// inertia of a convex problem mirrors its W's negative curvature, then
     /// adds δ I (raised until it does; both kept: [`Convexity`]). None if
     /// that fails.

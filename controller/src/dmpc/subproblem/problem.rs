@@ -522,7 +522,7 @@ impl BuildingProblem {
 
     /// Adds the augmented Lagrangian λᵀ r + δ/2 ‖r‖² of the edge on `side`,
     /// r = x_u − x_d, with the neighbour's copies of `message` held: +λ on
-    /// an upstream copy (the edge to the successor), −λ on a downstream
+    /// an upstream copy (an edge to a child), −λ on a downstream
     /// one, and δ/2 (z − neighbour's copy)² merged into the variable's
     /// quadratic term.
     pub fn add_coupling_terms(
@@ -548,7 +548,7 @@ impl BuildingProblem {
     }
 
     /// Adds the multipliers' linear terms of the edge on `side`, +λ on an
-    /// upstream copy (the edge to the successor), −λ on a downstream one
+    /// upstream copy (an edge to a child), −λ on a downstream one
     /// (r = x_u − x_d), without ADMM's quadratic penalty.
     pub fn add_multiplier_terms(&self, h: &mut Horizon, side: Side, duals: &Coupling) {
         let sign = match side {
