@@ -12,8 +12,12 @@
 // `pub fn benches` that no doc comment can reach.
 #![allow(missing_docs)]
 
+#[path = "../tests/common/mod.rs"]
+mod common;
+use common::measure;
+
 use controller::dmpc::{AdmmSettings, AladinSettings, Coordination};
-use controller::{Controller, Dmpc, DmpcTuning, Measurement, Profile};
+use controller::{Controller, Dmpc, DmpcTuning, Profile};
 use criterion::{criterion_group, criterion_main, Criterion};
 use models::{Inputs, Network, Plant, Segment, Stepper};
 
@@ -54,15 +58,7 @@ fn recorded(coordination: Coordination) -> Dmpc {
     };
     let mut stepper = Stepper::new();
     for k in 0..5 {
-        let q = plant.quantities(&x, &applied);
-        let m = Measurement {
-            time_s: k as f64 * 900.0,
-            temps_k: x.clone(),
-            supply_temp_k: q.supply_temp_k,
-            producer_flow_kg_s: q.flows.producer_kg_s,
-            user_flows_kg_s: q.flows.user_kg_s.clone(),
-            bypass_flows_kg_s: q.flows.bypass_kg_s.clone(),
-        };
+        let m = measure(&plant, &x, &applied, k as f64 * 900.0);
         let d = ctrl.decide(&m).expect("decision");
         applied.supply_temp_set_k = d.supply_temp_set_k;
         applied.producer_flow_set_kg_s = d.producer_flow_set_kg_s;

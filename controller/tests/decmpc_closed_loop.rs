@@ -1,7 +1,10 @@
 //! DecMPC in closed loop with the plant model (no FMU): the paper's
 //! scarcity scenario (SPEC §5.2) at the physics level.
 
-use controller::{Controller, DecMpc, DecMpcTuning, Measurement, Profile};
+mod common;
+use common::measure;
+
+use controller::{Controller, DecMpc, DecMpcTuning, Profile};
 use models::{Inputs, Network, Plant, ProducerMode, Segment, Stepper};
 
 fn paper_network() -> Network {
@@ -45,15 +48,7 @@ fn decmpc_starves_the_far_end_then_all_settle_below_18_c() {
             flow_requests_kg_s: vec![0.0; 3],
             bypass_flow_sets_kg_s: vec![0.0],
         };
-        let q = plant.quantities(&x, &inputs_now);
-        let m = Measurement {
-            time_s: t,
-            temps_k: x.clone(),
-            supply_temp_k: q.supply_temp_k,
-            producer_flow_kg_s: q.flows.producer_kg_s,
-            user_flows_kg_s: q.flows.user_kg_s.clone(),
-            bypass_flows_kg_s: q.flows.bypass_kg_s.clone(),
-        };
+        let m = measure(&plant, &x, &inputs_now, t);
         let d = ctrl.decide(&m).expect("decision");
         let u = Inputs {
             flow_requests_kg_s: d.flow_requests_kg_s.clone(),

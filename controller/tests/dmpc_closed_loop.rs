@@ -3,12 +3,15 @@
 //! on its recorded steps (SPEC §3.4), under both coordination methods (the
 //! paper's ADMM and ALADIN, SPEC §6.3).
 
+mod common;
+use common::measure;
+
 use std::sync::OnceLock;
 
 use controller::dmpc::{
     AdmmSettings, AladinSettings, Coordination, CoordinationTermination, Snapshot,
 };
-use controller::{CentralizedProblem, Controller, Dmpc, DmpcTuning, Measurement, Profile};
+use controller::{CentralizedProblem, Controller, Dmpc, DmpcTuning, Profile};
 use models::{Inputs, Network, Plant, ProducerMode, Segment, Stepper};
 
 const TS: f64 = 900.0;
@@ -97,15 +100,7 @@ fn closed_loop(
     for k in 0..steps {
         let t = k as f64 * TS;
         applied.ambient_temp_k = ambient.value_at(t);
-        let q = plant.quantities(&x, &applied);
-        let m = Measurement {
-            time_s: t,
-            temps_k: x.clone(),
-            supply_temp_k: q.supply_temp_k,
-            producer_flow_kg_s: q.flows.producer_kg_s,
-            user_flows_kg_s: q.flows.user_kg_s.clone(),
-            bypass_flows_kg_s: q.flows.bypass_kg_s.clone(),
-        };
+        let m = measure(&plant, &x, &applied, t);
         let d = ctrl.decide(&m).expect("decision");
         assert!(d.diagnostics.iter().all(|v| v.is_finite()), "{d:?}");
         run.iterations

@@ -2,7 +2,10 @@
 //! from the position, so a two-building line (first and last, one edge)
 //! and a single building (first and last at once, no edge) work unchanged.
 
-use controller::{Controller, Dmpc, DmpcTuning, Measurement, Profile};
+mod common;
+use common::measure;
+
+use controller::{Controller, Dmpc, DmpcTuning, Profile};
 use models::{Inputs, Network, Plant, Segment, Stepper};
 
 const C: f64 = 273.15;
@@ -47,15 +50,7 @@ fn run(buildings: usize) -> Vec<(f64, f64, controller::Decision)> {
     let mut stepper = Stepper::new();
     let mut out = Vec::new();
     for k in 0..4 {
-        let q = plant.quantities(&x, &applied);
-        let m = Measurement {
-            time_s: k as f64 * 900.0,
-            temps_k: x.clone(),
-            supply_temp_k: q.supply_temp_k,
-            producer_flow_kg_s: q.flows.producer_kg_s,
-            user_flows_kg_s: q.flows.user_kg_s.clone(),
-            bypass_flows_kg_s: q.flows.bypass_kg_s.clone(),
-        };
+        let m = measure(&plant, &x, &applied, k as f64 * 900.0);
         let d = ctrl.decide(&m).expect("decision");
         // Rate limits against the previously applied set-points.
         assert!((d.supply_temp_set_k - applied.supply_temp_set_k).abs() <= 4.0 + 1e-6);
