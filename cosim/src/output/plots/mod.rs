@@ -34,6 +34,7 @@
 //! Text is drawn with DejaVu Sans, embedded in the binary and registered
 //! with plotters' `ab_glyph` renderer, so no system font is needed.
 
+mod branches;
 mod heatmap;
 mod lines;
 
@@ -45,6 +46,7 @@ use plotters::prelude::*;
 use plotters::style::{register_font, FontStyle};
 
 use super::OutputError;
+pub use branches::{draw_branches, Branch};
 use heatmap::{HeatMap, Scale};
 use lines::{Figure, Panel, Trace};
 
@@ -294,62 +296,6 @@ pub fn draw(dir: &Path, data: &PlotData<'_>) -> Result<Vec<PathBuf>, OutputError
     };
     written.extend(save(&producer, dir, "producer", PRODUCER_SIZE)?);
     Ok(written)
-}
-
-/// A branch of a tree for [`draw_branches`]: its first building's name and
-/// the positions of its buildings in [`PlotData::buildings`].
-#[derive(Debug, Clone)]
-pub struct Branch {
-    /// The child of the root the branch starts at.
-    pub root: String,
-    /// Its buildings (pre-order).
-    pub buildings: Vec<usize>,
-}
-
-/// Draws `branches.png` and `branches.svg` into `dir`: one panel per
-/// branch; returns the files written.
-pub fn draw_branches(
-    dir: &Path,
-    data: &PlotData<'_>,
-    branches: &[Branch],
-) -> Result<Vec<PathBuf>, OutputError> {
-    register()?;
-    let hours: Vec<f64> = data.time_s.iter().map(|t| t / 3600.0).collect();
-    let panels = branches
-        .iter()
-        .map(|branch| {
-            let sub = PlotData {
-                buildings: branch
-                    .buildings
-                    .iter()
-                    .filter_map(|&i| data.buildings.get(i).copied())
-                    .collect(),
-                ..data.clone()
-            };
-            let traces = if sub.buildings.len() > MAX_BUILDINGS_ONE_BY_ONE {
-                temperature_band(&sub, &hours)
-            } else {
-                temperature_lines(&sub, &hours)
-            };
-            Panel {
-                title: format!(
-                    "Branch {} ({} buildings): building temperatures",
-                    branch.root,
-                    sub.buildings.len()
-                ),
-                y_label: "Temperature [°C]".to_owned(),
-                traces,
-                log_y: false,
-            }
-        })
-        .collect();
-    let figure = Figure {
-        panels,
-        x_max_h: data.duration_s / 3600.0,
-    };
-    // 400 px per panel.
-    let height = 400 * u32::try_from(branches.len().max(1)).unwrap_or(1);
-    save(&figure, dir, "branches", (SIZE.0, height))
 }
 
 /// Whether every building has the same set-point series.
