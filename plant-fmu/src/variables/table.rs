@@ -23,18 +23,14 @@ pub(super) fn build(network: &Network, topology: &Topology) -> Vec<Variable> {
     for i in 0..network.buildings.len() {
         building_parameters(&mut t, network, i);
     }
-    if topology.is_line() {
-        pipe_parameters(&mut t, network, PipeId::Bypass, "bypass", "the bypass");
-    } else {
-        for (j, &leaf) in topology.leaves().iter().enumerate() {
-            pipe_parameters(
-                &mut t,
-                network,
-                PipeId::LeafBypass(leaf),
-                &net.bypass(j),
-                &format!("the bypass of {}", network.buildings[leaf].name),
-            );
-        }
+    for (j, &leaf) in topology.leaves().iter().enumerate() {
+        // A line's one bypass is the network's pipe (`bypass.L`, …).
+        let id = if topology.is_line() {
+            PipeId::Bypass
+        } else {
+            PipeId::LeafBypass(leaf)
+        };
+        pipe_parameters(&mut t, network, id, &net.bypass(j), &net.bypass_what(j));
     }
     starts(&mut t, net, layout);
     t.vars
