@@ -163,12 +163,12 @@ fn tree(name: &str, cmpc: &str, mean_rounds: f64, fall_k: f64) {
 
 #[test]
 fn tree_7_reaches_the_centralized_optimum() {
-    // Measured: 97 % within 1 %, 3.1 rounds, largest fall 0.30 K.
+    // Measured: 100 % within 1 %, 3.2 rounds, largest fall 0.30 K.
     tree("tree/dmpc-10h", "tree/cmpc-10h", 10.0, 1.0);
 }
 
 #[test]
 fn tree_40_reaches_the_centralized_optimum() {
-    // Measured: 100 % within 1 %, 3.6 rounds, largest fall 0.38 K.
+    // Measured: 100 % within 1 %, 3.8 rounds, largest fall 0.38 K.
     tree("tree/dmpc-40-10h", "tree/cmpc-40-10h", 10.0, 1.0);
 }

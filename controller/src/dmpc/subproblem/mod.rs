@@ -32,6 +32,8 @@ mod agent;
 mod coupling;
 mod problem;
 
+#[cfg(test)]
+pub(crate) use agent::Inequality;
 pub use agent::{Agent, AgentSolve};
 pub(crate) use agent::{Sensitivity, Solution};
 pub use coupling::{Class, Coupling, Message, Penalties, Side};
