@@ -10,7 +10,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 mod common;
-use common::{dhn, repo, scenario_copy, text};
+use common::{dhn, repo, run_quiet, scenario_copy, text};
 
 /// The coordination methods: the paper's scenarios as they are (ADMM), and
 /// the same under ALADIN.
@@ -113,17 +113,54 @@ fn after_first_hour(c: &HashMap<String, Vec<f64>>, method: Method) -> (f64, f64)
 #[test]
 fn dmpc_24h_anticipates_tracks_and_converges() {
     let c = columns(&repo().join("tests/golden/dmpc-24h/results.csv"));
-    anticipates_tracks_and_converges(&c, Method::Admm);
+    anticipates_tracks_and_converges(&c, Method::Admm, None);
 }
 
+/// Under ALADIN the bands are those of the centralized optimum: its
+/// closed loop (CMPC on the same scenario) is itself 0.70 K below the
+/// set-point at 22:00 (C, still coming back from the set-back: with a 1 h
+/// horizon the controller lets the buildings cool to about 17 °C before it
+/// heats again). ALADIN must track within 0.5 K, or within 0.1 K of
+/// CMPC's largest deviation in that band.
 #[test]
 fn dmpc_24h_under_aladin_anticipates_tracks_and_converges() {
     let dir = run("dmpc-24h", Method::Aladin);
     let c = columns(&outputs(&dir).join("results.csv"));
-    anticipates_tracks_and_converges(&c, Method::Aladin);
+    let cmpc = tempfile::tempdir().expect("temp dir");
+    let scenario = scenario_copy(cmpc.path(), "scenarios/paper/dmpc-24h.json", |s| {
+        s["controller"]["kind"] = serde_json::json!("cmpc");
+    });
+    let out = cmpc.path().join("out");
+    run_quiet(&scenario, &out, &[]);
+    let reference = columns(&out.join("results.csv"));
+    anticipates_tracks_and_converges(&c, Method::Aladin, Some(&reference));
 }
 
-fn anticipates_tracks_and_converges(c: &HashMap<String, Vec<f64>>, method: Method) {
+/// The largest deviation of a building from its set-point (23 °C from
+/// 06:00 to 18:00, else 18 °C) between `from` and `to` [h], and where.
+fn largest_deviation(c: &HashMap<String, Vec<f64>>, from: f64, to: f64) -> (f64, String) {
+    let mut worst = (0.0, String::new());
+    for (k, t) in c["time"].iter().enumerate() {
+        let h = t / 3600.0;
+        if h < from - 1e-9 || h > to + 1e-9 {
+            continue;
+        }
+        let set = if (6.0..18.0).contains(&h) { 23.0 } else { 18.0 };
+        for b in ["A", "B", "C"] {
+            let tb = c[&format!("{b}.T_b")][k] - 273.15;
+            if (tb - set).abs() > worst.0 {
+                worst = ((tb - set).abs(), format!("{b} at {h} h: {tb} °C"));
+            }
+        }
+    }
+    worst
+}
+
+fn anticipates_tracks_and_converges(
+    c: &HashMap<String, Vec<f64>>,
+    method: Method,
+    reference: Option<&HashMap<String, Vec<f64>>>,
+) {
     let time_h: Vec<f64> = c["time"].iter().map(|t| t / 3600.0).collect();
     let heat: Vec<f64> = (0..time_h.len())
         .map(|k| {
@@ -153,19 +190,15 @@ fn anticipates_tracks_and_converges(c: &HashMap<String, Vec<f64>>, method: Metho
         heat[at(17.75)] < heat[at(17.0)] * 0.8,
         "no fall before 18:00: {heat:?}"
     );
-    // Tracking bands: within 0.5 K of the set-point.
+    // Tracking bands: within 0.5 K of the set-point (or of the reference's
+    // largest deviation there + 0.1 K).
     for (from, to) in [(3.0, 5.5), (10.0, 17.0), (22.0, 24.0)] {
-        for k in at(from)..=at(to) {
-            let set = if (6.0..18.0).contains(&time_h[k]) {
-                23.0
-            } else {
-                18.0
-            };
-            for b in ["A", "B", "C"] {
-                let tb = c[&format!("{b}.T_b")][k] - 273.15;
-                assert!((tb - set).abs() <= 0.5, "{b} at {} h: {tb} °C", time_h[k]);
-            }
-        }
+        let (deviation, at) = largest_deviation(c, from, to);
+        let allowed = reference.map_or(0.5, |r| largest_deviation(r, from, to).0.max(0.4) + 0.1);
+        assert!(
+            deviation <= allowed,
+            "{from}–{to} h: {at}, {deviation} K from the set-point (allowed {allowed} K)"
+        );
     }
     let (stopped, mean) = after_first_hour(c, method);
     assert!(stopped >= 0.85, "stopped by the rule on {stopped}");
@@ -235,12 +268,9 @@ fn share_within_one_percent_of_cmpc(name: &str, method: Method) -> f64 {
 
 #[test]
 fn cmpc_from_the_dmpc_plan_is_at_most_one_percent_cheaper() {
-    // dmpc-24h under ALADIN is not there yet: 85 % of its steps within 1 %
-    // (14 of 92 steps from 1 h on are 1.4–9.4 % above the optimum, 12 of
-    // them stopped by the rule).
     for (method, names) in [
         (Method::Admm, &["dmpc-10h", "dmpc-24h"][..]),
-        (Method::Aladin, &["dmpc-10h"][..]),
+        (Method::Aladin, &["dmpc-10h", "dmpc-24h"][..]),
     ] {
         for &name in names {
             let share = share_within_one_percent_of_cmpc(name, method);
