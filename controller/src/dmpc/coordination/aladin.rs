@@ -18,11 +18,12 @@
 //!    slack with penalty μ ∝ the network's depth, inequalities kept as
 //!    inequalities), solved by an
 //!    interior-point method whose every Newton system is one elimination
-//!    sweep from the leaves to the root and one substitution sweep
-//!    back: a building sends its parent only the edge's block of its
-//!    inverse (4K × 4K) and a 4K-vector, and gets back the change of its
-//!    coupled quantities (4K). A pivot without the inertia of a convex
-//!    problem is regularized by its own building.
+//!    sweep from the leaves to the network's center and one substitution
+//!    sweep back, the center's branches in parallel: a building sends its
+//!    neighbour toward the center only the edge's block of its inverse
+//!    (4K × 4K) and a 4K-vector, and gets back the change of its coupled
+//!    quantities (4K). A pivot without the inertia of a convex problem is
+//!    regularized by its own building.
 //! 5. **Update**: z_i ← y_i + Δy_i, λ ← λ_QP. A round whose level (largest
 //!    residual over its tolerance) is more than twice the last accepted
 //!    round's is rejected: the agents go back to the accepted round and its
@@ -35,7 +36,8 @@
 
 use serde::{Deserialize, Serialize};
 
-use super::qp::CoupledQp;
+use super::parallel;
+use super::qp::{CoupledQp, Elimination};
 use super::{CoordinationReport, CoordinationTermination, Coordinator, SubproblemWork};
 use crate::dmpc::subproblem::{
     Agent, Class, Coupling, LocalData, Penalties, Sensitivity, Side, Solution,
@@ -159,46 +161,9 @@ pub(super) const COLUMNS: [&str; 10] = [
 pub struct Aladin {
     settings: AladinSettings,
     topology: Topology,
+    /// The coupled QP's order of elimination.
+    elimination: Elimination,
     duals: Vec<Coupling>,
-}
-
-/// Runs `f` on every agent (with its index), on up to `threads` threads in
-/// contiguous chunks; the results come back in agent order, so they do not
-/// depend on the number of threads.
-fn parallel<T: Send>(
-    agents: &mut [Agent],
-    threads: usize,
-    f: impl Fn(usize, &mut Agent) -> T + Sync,
-) -> Vec<T> {
-    let n = agents.len();
-    let threads = threads.clamp(1, n.max(1));
-    if threads == 1 {
-        return agents
-            .iter_mut()
-            .enumerate()
-            .map(|(i, a)| f(i, a))
-            .collect();
-    }
-    let chunk = n.div_ceil(threads);
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = agents
-            .chunks_mut(chunk)
-            .enumerate()
-            .map(|(c, part)| {
-                let f = &f;
-                scope.spawn(move || {
-                    part.iter_mut()
-                        .enumerate()
-                        .map(|(i, a)| f(c * chunk + i, a))
-                        .collect::<Vec<T>>()
-                })
-            })
-            .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .collect()
-    })
 }
 
 impl Aladin {
@@ -207,6 +172,7 @@ impl Aladin {
         Aladin {
             settings,
             duals: vec![Coupling::zeros(steps); topology.edges().len()],
+            elimination: Elimination::new(&topology),
             topology,
         }
     }
@@ -446,12 +412,14 @@ impl Coordinator for Aladin {
             record[4] = sigma;
             let qp = CoupledQp {
                 topology: &self.topology,
+                elimination: &self.elimination,
                 sens: &sens,
                 mismatch: &mismatch,
                 duals: &self.duals,
                 slack_penalty: self.slack_penalty(),
                 sigma,
                 steps,
+                threads,
             };
             let Some(step) = qp.solve() else {
                 rounds.push(record);

@@ -89,6 +89,42 @@ impl Coordination {
     }
 }
 
+/// Runs `f` on every item (with its index: an agent, a branch of the
+/// coupled QP's sweep), on up to `threads` threads in contiguous chunks;
+/// the results come back in item order, so they do not depend on the
+/// number of threads.
+pub(super) fn parallel<A: Send, T: Send>(
+    items: &mut [A],
+    threads: usize,
+    f: impl Fn(usize, &mut A) -> T + Sync,
+) -> Vec<T> {
+    let n = items.len();
+    let threads = threads.clamp(1, n.max(1));
+    if threads == 1 {
+        return items.iter_mut().enumerate().map(|(i, a)| f(i, a)).collect();
+    }
+    let chunk = n.div_ceil(threads);
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = items
+            .chunks_mut(chunk)
+            .enumerate()
+            .map(|(c, part)| {
+                let f = &f;
+                scope.spawn(move || {
+                    part.iter_mut()
+                        .enumerate()
+                        .map(|(i, a)| f(c * chunk + i, a))
+                        .collect::<Vec<T>>()
+                })
+            })
+            .collect();
+        handles
+            .into_iter()
+            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
+            .collect()
+    })
+}
+
 /// Why the rounds of a time step ended.
 #[derive(Debug, Clone, PartialEq)]
 pub enum CoordinationTermination {

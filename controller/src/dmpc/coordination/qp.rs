@@ -10,16 +10,18 @@
 //! ```
 //!
 //! by a primal–dual interior-point method whose every Newton system is one
-//! elimination sweep from the leaves to the root and one
-//! substitution sweep back ([`Pivot`]): a building eliminates its inputs,
-//! its mass balances and the rows of the edge to its parent and sends the
-//! parent the edge's block of its inverse and a vector (4K × 4K, 4K); the
-//! parent sends back the change of its coupled quantities. Its
+//! elimination sweep from the leaves to the network's center and one
+//! substitution sweep back ([`Pivot`], [`Elimination`]): a building
+//! eliminates its inputs, its mass balances and the rows of its edge toward
+//! the center and sends its neighbour there the edge's block of its inverse
+//! and a vector (4K × 4K, 4K); that neighbour sends back the change of its
+//! coupled quantities. The center's branches are swept at once, on their
+//! own threads (a line's two halves). Its
 //! inequalities stay inside the building: their slacks t and multipliers z
 //! enter its pivot as Gᵀ (z/t) G. The step length (fraction to the
 //! boundary) and the barrier parameter are minima and sums over the
 //! buildings, a scalar each way along the tree.
-//!
+
 //! SPEC §6.3 holds the local solutions' active constraints as equalities;
 //! a step across a constraint that was not active is then unbounded, and a
 //! constraint held although the coupled step would leave it makes the QP
@@ -28,6 +30,7 @@
 
 use nalgebra::{DMatrix, DVector};
 
+use super::parallel;
 use crate::dmpc::subproblem::{Coupling, Sensitivity};
 use crate::nmpc::Pivot;
 use models::Topology;
@@ -65,12 +68,96 @@ const FRESH_SYSTEMS: usize = 10;
 /// multipliers, the coupling slack's penalty μ and the Levenberg term σ.
 pub(super) struct CoupledQp<'a> {
     pub topology: &'a Topology,
+    pub elimination: &'a Elimination,
     pub sens: &'a [Sensitivity],
     pub mismatch: &'a [Coupling],
     pub duals: &'a [Coupling],
     pub slack_penalty: f64,
     pub sigma: f64,
     pub steps: usize,
+    /// Threads for the branches of the sweeps.
+    pub threads: usize,
+}
+
+/// The order of the coupled QP's sweeps: the tree of buildings rooted at
+/// its center (the middle of a longest path), so that the elimination runs
+/// from every leaf toward the center and the root's branches, independent,
+/// run at once (on a line of N, two chains of N/2 toward the middle
+/// instead of one of N toward the producer). An edge's rows belong to the
+/// building farther from the center.
+#[derive(Debug, Clone)]
+pub(super) struct Elimination {
+    root: usize,
+    /// Every building's neighbour toward the center, and their edge.
+    up: Vec<Option<(usize, usize)>>,
+    /// Every building's neighbours away from the center, with their edges.
+    down: Vec<Vec<(usize, usize)>>,
+    /// The root's branches, each in an order with every building after its
+    /// neighbours away from the center.
+    branches: Vec<Vec<usize>>,
+}
+
+impl Elimination {
+    /// The order for the tree of buildings `topology`.
+    pub fn new(topology: &Topology) -> Self {
+        let n = topology.len();
+        let mut adjacent: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
+        for (e, &(p, c)) in topology.edges().iter().enumerate() {
+            adjacent[p].push((c, e));
+            adjacent[c].push((p, e));
+        }
+        // Breadth first from `from`: the buildings by distance, and each
+        // one's neighbour toward `from`.
+        let search = |from: usize| {
+            let mut order = vec![from];
+            let mut toward: Vec<Option<(usize, usize)>> = vec![None; n];
+            let mut seen = vec![false; n];
+            seen[from] = true;
+            let mut i = 0;
+            while let Some(&b) = order.get(i) {
+                for &(o, e) in &adjacent[b] {
+                    if !seen[o] {
+                        seen[o] = true;
+                        toward[o] = Some((b, e));
+                        order.push(o);
+                    }
+                }
+                i += 1;
+            }
+            (order, toward)
+        };
+        let (order, _) = search(topology.root());
+        let far = order.last().copied().unwrap_or(0);
+        let (order, toward) = search(far);
+        let mut path = vec![order.last().copied().unwrap_or(far)];
+        while let Some((next, _)) = path.last().and_then(|&b| toward[b]) {
+            path.push(next);
+        }
+        let root = path[path.len() / 2];
+        let (order, up) = search(root);
+        let mut down: Vec<Vec<(usize, usize)>> = vec![Vec::new(); n];
+        let mut branch_of = vec![0usize; n];
+        let mut branches: Vec<Vec<usize>> = Vec::new();
+        for &b in order.iter().skip(1) {
+            let Some((p, e)) = up[b] else { continue };
+            down[p].push((b, e));
+            branch_of[b] = if p == root {
+                branches.push(Vec::new());
+                branches.len() - 1
+            } else {
+                branch_of[p]
+            };
+        }
+        for &b in order.iter().skip(1).rev() {
+            branches[branch_of[b]].push(b);
+        }
+        Elimination {
+            root,
+            up,
+            down,
+            branches,
+        }
+    }
 }
 
 /// The QP's solution.
@@ -142,35 +229,37 @@ fn inequalities(s: &Sensitivity) -> (DMatrix<f64>, DVector<f64>) {
 /// the right inertia by themselves, so that the QP's solution is the
 /// exact one. Then it is kept (and only raised), so that the interior
 /// point solves one QP to the end.
-struct Convexity {
-    /// Every building's C, computed once per QP when first needed.
-    corrections: Vec<Option<DMatrix<f64>>>,
-    corrected: Vec<bool>,
-    shifts: Vec<f64>,
+struct Convexity(Vec<NodeConvexity>);
+
+/// One building's correction.
+#[derive(Debug, Clone, Default)]
+struct NodeConvexity {
+    /// Its C, computed once per QP when first needed.
+    correction: Option<DMatrix<f64>>,
+    corrected: bool,
+    shift: f64,
 }
 
 impl Convexity {
     fn new(buildings: usize) -> Self {
-        Convexity {
-            corrections: vec![None; buildings],
-            corrected: vec![false; buildings],
-            shifts: vec![0.0; buildings],
-        }
+        Convexity(vec![NodeConvexity::default(); buildings])
     }
 
     /// No correction (the C stay computed).
     fn reset(&mut self) {
-        self.corrected.fill(false);
-        self.shifts.fill(0.0);
+        for c in &mut self.0 {
+            c.corrected = false;
+            c.shift = 0.0;
+        }
     }
 
     /// Buildings whose pivot is changed.
     fn regularized(&self) -> usize {
-        (0..self.shifts.len())
-            .filter(|&b| {
-                self.shifts[b] > 0.0
-                    || (self.corrected[b]
-                        && self.corrections[b].as_ref().is_some_and(|c| c.amax() > 0.0))
+        self.0
+            .iter()
+            .filter(|c| {
+                c.shift > 0.0
+                    || (c.corrected && c.correction.as_ref().is_some_and(|m| m.amax() > 0.0))
             })
             .count()
     }
@@ -232,28 +321,16 @@ impl CoupledQp<'_> {
             let tau = CENTERING * mean_zt(&z, &t);
             let ratios: Vec<DVector<f64>> =
                 z.iter().zip(&t).map(|(z, t)| z.component_div(t)).collect();
-            // Every building's pivot block with its inequalities eliminated.
-            let blocks: Vec<DMatrix<f64>> = (0..n)
-                .map(|b| {
-                    let g = &data[b].0;
-                    let mut a =
-                        &self.sens[b].w + g.transpose() * DMatrix::from_diagonal(&ratios[b]) * g;
-                    for i in 0..a.nrows() {
-                        a[(i, i)] += self.sigma;
-                    }
-                    a
-                })
-                .collect();
             if sweeps < FRESH_SYSTEMS {
                 convexity.reset();
             }
-            let nodes = self.factor(blocks, &mut convexity)?;
+            let nodes = self.factor(&data, &ratios, &mut convexity)?;
             sweeps += 1;
             let r_u: Vec<DVector<f64>> = (0..n)
                 .map(|b| {
                     let (g, h) = &data[b];
                     let inner = t[b].map(|v| tau / v) + ratios[b].component_mul(&(&t[b] - h));
-                    -&self.sens[b].g - g.transpose() * inner
+                    -&self.sens[b].g - g.tr_mul(&inner)
                 })
                 .collect();
             let swept = self.solve_with(&nodes, r_u);
@@ -290,130 +367,257 @@ impl CoupledQp<'_> {
         })
     }
 
+    /// Building b's coefficients in the coupling rows of edge e, with
+    /// their sign: −(its rows to its parent) if it is the edge's child,
+    /// +(its rows to that child) if it is the parent.
+    fn coefficient(&self, b: usize, e: usize) -> (f64, &DMatrix<f64>) {
+        let (p, c) = self.topology.edges()[e];
+        if b == c {
+            let rows = self.sens[c].to_parent.as_ref();
+            (-1.0, rows.expect("a child has rows to its parent"))
+        } else {
+            let slot = self.topology.slot(c).expect("a child has a slot");
+            (1.0, &self.sens[p].to_children[slot])
+        }
+    }
+
     /// Factorizes one Newton system by the elimination sweep from the
-    /// leaves to the root, every building's block `blocks[b]` with its mass
-    /// balances and the rows of the edge to its parent: a building takes
-    /// its children's edge blocks −Fᵀ B F into its own and sends its
-    /// parent its edge's block B of its pivot's inverse. A building whose
-    /// pivot does not have the inertia of a convex problem makes its W's
-    /// negative curvature small and positive, then adds δ I (raised until it does:
-    /// [`Convexity`]). None if that fails.
+    /// leaves to the center ([`Elimination`]; its branches in parallel),
+    /// every building's block `blocks[b]` with its mass balances and the
+    /// rows of its edge toward the center: a building takes its outer
+    /// neighbours' edge blocks −Fᵀ B F into its own and sends its inner
+    /// neighbour its edge's block B of its pivot's inverse. A building
+    /// whose pivot does not have the inertia of a convex problem makes its
+    /// W's negative curvature small and positive, then adds δ I (raised
+    /// until it does: [`Convexity`]). None if that fails.
     fn factor(
         &self,
-        mut blocks: Vec<DMatrix<f64>>,
+        data: &[(DMatrix<f64>, DVector<f64>)],
+        ratios: &[DVector<f64>],
         convexity: &mut Convexity,
     ) -> Option<Vec<NodeFactor>> {
         let n = self.sens.len();
+        let order = self.elimination;
+        let mut take = |b: usize| (b, std::mem::take(&mut convexity.0[b]));
+        let mut jobs: Vec<Vec<(usize, NodeConvexity)>> = order
+            .branches
+            .iter()
+            .map(|branch| branch.iter().map(|&b| take(b)).collect())
+            .collect();
+        let root_job = take(order.root);
+        type Done = (usize, NodeFactor, Option<DMatrix<f64>>, NodeConvexity);
+        let branches: Vec<Option<Vec<Done>>> = parallel(&mut jobs, self.threads, |_, job| {
+            let mut outer: Vec<Option<DMatrix<f64>>> = vec![None; n];
+            let mut done = Vec::with_capacity(job.len());
+            for (b, mut conv) in std::mem::take(job) {
+                let a = self.block(b, &data[b].0, &ratios[b]);
+                let (node, block) = self.factor_node(b, a, &outer, &mut conv)?;
+                outer[b].clone_from(&block);
+                done.push((b, node, block, conv));
+            }
+            Some(done)
+        });
+        let mut nodes: Vec<Option<NodeFactor>> = (0..n).map(|_| None).collect();
+        let mut outer: Vec<Option<DMatrix<f64>>> = vec![None; n];
+        for done in branches {
+            for (b, node, block, conv) in done? {
+                nodes[b] = Some(node);
+                outer[b] = block;
+                convexity.0[b] = conv;
+            }
+        }
+        let (b, mut conv) = root_job;
+        let a = self.block(b, &data[b].0, &ratios[b]);
+        let (node, _) = self.factor_node(b, a, &outer, &mut conv)?;
+        nodes[b] = Some(node);
+        convexity.0[b] = conv;
+        nodes.into_iter().collect()
+    }
+
+    /// Building b's pivot block: W + Gᵀ diag(z/t) G + σ I, its
+    /// inequalities G eliminated.
+    fn block(&self, b: usize, g: &DMatrix<f64>, ratios: &DVector<f64>) -> DMatrix<f64> {
+        let mut scaled = g.clone();
+        for (mut row, r) in scaled.row_iter_mut().zip(ratios.iter()) {
+            row *= *r;
+        }
+        let mut a = &self.sens[b].w + g.tr_mul(&scaled);
+        for i in 0..a.nrows() {
+            a[(i, i)] += self.sigma;
+        }
+        a
+    }
+
+    /// One building's pivot for its block `a`, its outer neighbours' edge
+    /// blocks in `outer`: the pivot and its edge's block for its inner
+    /// neighbour (none at the center).
+    fn factor_node(
+        &self,
+        b: usize,
+        mut a: DMatrix<f64>,
+        outer: &[Option<DMatrix<f64>>],
+        conv: &mut NodeConvexity,
+    ) -> Option<(NodeFactor, Option<DMatrix<f64>>)> {
         let delta_edge = 1.0 / self.slack_penalty;
         let delta_local = 1e-9 * delta_edge;
-        let topology = self.topology;
-        let mut up: Vec<Option<DMatrix<f64>>> = vec![None; n];
-        let mut nodes: Vec<Option<NodeFactor>> = (0..n).map(|_| None).collect();
-        // Children before parents: building b's edge to its parent is
-        // edge `edge_of(b)`; on a line b's parent is b − 1 over edge b − 1.
-        for &b in topology.preorder().iter().rev() {
-            let s = &self.sens[b];
-            let mut a = std::mem::replace(&mut blocks[b], DMatrix::zeros(0, 0));
-            let k = a.nrows();
-            for (&c, f) in topology.children(b).iter().zip(&s.to_children) {
-                if let Some(block) = up[c].as_ref() {
-                    a -= f.transpose() * block * f;
-                }
+        let s = &self.sens[b];
+        let k = a.nrows();
+        for &(c, e) in &self.elimination.down[b] {
+            if let Some(block) = outer[c].as_ref() {
+                let (_, f) = self.coefficient(b, e);
+                a -= f.transpose() * block * f;
             }
-            let a = (&a + a.transpose()) * 0.5;
-            let local = s.equalities.nrows();
-            let edge_rows = s.to_parent.as_ref().map_or(0, |r| r.nrows());
-            let rows = local + edge_rows;
-            let mut e = DMatrix::zeros(rows, k);
-            let mut d = DVector::from_element(rows, delta_local);
-            let mut r_l = DVector::zeros(rows);
-            e.rows_mut(0, local).copy_from(&s.equalities);
-            if let (Some(to_parent), Some(edge)) = (&s.to_parent, topology.edge_of(b)) {
-                e.rows_mut(local, edge_rows).copy_from(&(-to_parent));
-                d.rows_mut(local, edge_rows).fill(delta_edge);
-                let target = flat(&self.mismatch[edge]) + flat(&self.duals[edge]) * delta_edge;
-                r_l.rows_mut(local, edge_rows).copy_from(&(-target));
-            }
-            // The building's own inertia correction.
-            let scale = (0..k).map(|i| a[(i, i)].abs()).fold(1.0, f64::max);
-            let mut pivot = None;
-            for _ in 0..17 {
-                let mut trial = a.clone();
-                if convexity.corrected[b] {
-                    if let Some(c) = &convexity.corrections[b] {
-                        trial += c;
-                    }
-                }
-                if convexity.shifts[b] > 0.0 {
-                    trial += DMatrix::identity(k, k) * convexity.shifts[b];
-                }
-                if let Ok(p) = Pivot::new(&trial, e.clone(), d.clone()) {
-                    pivot = Some(p);
-                    break;
-                }
-                if !convexity.corrected[b] {
-                    convexity.corrected[b] = true;
-                    if convexity.corrections[b].is_none() {
-                        convexity.corrections[b] = Some(curvature_correction(&s.w));
-                    }
-                    continue;
-                }
-                let shift = &mut convexity.shifts[b];
-                *shift = if *shift == 0.0 {
-                    1e-6 * scale
-                } else {
-                    *shift * 10.0
-                };
-            }
-            let pivot = pivot?;
-            let edge = local..rows;
-            if topology.parent(b).is_some() {
-                up[b] = Some(pivot.rows_block(edge.clone()));
-            }
-            nodes[b] = Some(NodeFactor { pivot, r_l, edge });
         }
-        nodes.into_iter().collect()
+        let a = (&a + a.transpose()) * 0.5;
+        let local = s.equalities.nrows();
+        let inner = self.elimination.up[b];
+        let edge_rows = inner.map_or(0, |(_, e)| self.coefficient(b, e).1.nrows());
+        let rows = local + edge_rows;
+        let mut e = DMatrix::zeros(rows, k);
+        let mut d = DVector::from_element(rows, delta_local);
+        let mut r_l = DVector::zeros(rows);
+        e.rows_mut(0, local).copy_from(&s.equalities);
+        if let Some((_, edge)) = inner {
+            let (sign, m) = self.coefficient(b, edge);
+            e.rows_mut(local, edge_rows).copy_from(&(m * sign));
+            d.rows_mut(local, edge_rows).fill(delta_edge);
+            let target = flat(&self.mismatch[edge]) + flat(&self.duals[edge]) * delta_edge;
+            r_l.rows_mut(local, edge_rows).copy_from(&(-target));
+        }
+        // The building's own inertia correction.
+        let scale = (0..k).map(|i| a[(i, i)].abs()).fold(1.0, f64::max);
+        let mut pivot = None;
+        for _ in 0..17 {
+            let mut trial = a.clone();
+            if conv.corrected {
+                if let Some(c) = &conv.correction {
+                    trial += c;
+                }
+            }
+            if conv.shift > 0.0 {
+                trial += DMatrix::identity(k, k) * conv.shift;
+            }
+            if let Ok(p) = Pivot::new(&trial, e.clone(), d.clone()) {
+                pivot = Some(p);
+                break;
+            }
+            if !conv.corrected {
+                conv.corrected = true;
+                if conv.correction.is_none() {
+                    conv.correction = Some(curvature_correction(&s.w));
+                }
+                continue;
+            }
+            conv.shift = if conv.shift == 0.0 {
+                1e-6 * scale
+            } else {
+                conv.shift * 10.0
+            };
+        }
+        let pivot = pivot?;
+        let edge = local..rows;
+        let block = inner.map(|_| pivot.rows_block(edge.clone()));
+        Some((NodeFactor { pivot, r_l, edge }, block))
     }
 
     /// Solves a factorized Newton system for the buildings' input
     /// right-hand sides `r_u`: the elimination sweep of vectors from the
-    /// leaves to the root (a building sends its parent its edge's part of
-    /// its forward solution), and the substitution back (a parent sends its
-    /// children the change of its coupled quantities).
+    /// leaves to the center (a building sends its inner neighbour its
+    /// edge's part of its forward solution), and the substitution back (a
+    /// building sends its outer neighbours the change of its coupled
+    /// quantities); the branches in parallel.
     fn solve_with(&self, nodes: &[NodeFactor], mut r_u: Vec<DVector<f64>>) -> Swept {
         let n = nodes.len();
-        let topology = self.topology;
-        let mut forward: Vec<(DVector<f64>, DVector<f64>)> =
-            vec![(DVector::zeros(0), DVector::zeros(0)); n];
-        for &b in topology.preorder().iter().rev() {
+        let order = self.elimination;
+        type Forward = (DVector<f64>, DVector<f64>);
+        // The forward solution of building b from its outer neighbours'.
+        let forward_of = |b: usize, mut r: DVector<f64>, forward: &[Option<Forward>]| {
             let node = &nodes[b];
-            let mut r = std::mem::replace(&mut r_u[b], DVector::zeros(0));
-            for (&c, f) in topology.children(b).iter().zip(&self.sens[b].to_children) {
-                let child = &nodes[c];
-                r -= f.transpose() * forward[c].1.rows(child.edge.start, child.edge.len());
+            for &(c, e) in &order.down[b] {
+                if let Some((_, l)) = forward[c].as_ref() {
+                    let (sign, f) = self.coefficient(b, e);
+                    let edge = &nodes[c].edge;
+                    r -= f.transpose() * l.rows(edge.start, edge.len()) * sign;
+                }
             }
-            forward[b] = node.pivot.solve_vector(&r, &node.r_l);
+            node.pivot.solve_vector(&r, &node.r_l)
+        };
+        let mut jobs: Vec<Vec<(usize, DVector<f64>)>> = order
+            .branches
+            .iter()
+            .map(|branch| {
+                branch
+                    .iter()
+                    .map(|&b| (b, std::mem::replace(&mut r_u[b], DVector::zeros(0))))
+                    .collect()
+            })
+            .collect();
+        let branches = parallel(&mut jobs, self.threads, |_, job| {
+            let mut forward: Vec<Option<Forward>> = vec![None; n];
+            for (b, r) in std::mem::take(job) {
+                forward[b] = Some(forward_of(b, r, &forward));
+            }
+            forward
+        });
+        let mut forward: Vec<Option<Forward>> = vec![None; n];
+        for part in branches {
+            for (b, f) in part.into_iter().enumerate() {
+                if f.is_some() {
+                    forward[b] = f;
+                }
+            }
         }
+        let root = order.root;
+        let own = std::mem::replace(&mut r_u[root], DVector::zeros(0));
+        let (root_u, _) = forward_of(root, own, &forward);
+        // Inner neighbours before outer ones.
+        let mut jobs: Vec<Vec<(usize, Option<Forward>)>> = order
+            .branches
+            .iter()
+            .map(|branch| {
+                branch
+                    .iter()
+                    .rev()
+                    .map(|&b| (b, forward[b].take()))
+                    .collect()
+            })
+            .collect();
+        let root_u = &root_u;
+        let branches = parallel(&mut jobs, self.threads, |_, job| {
+            let mut du: Vec<Option<DVector<f64>>> = vec![None; n];
+            let mut done = Vec::with_capacity(job.len());
+            for (b, own) in std::mem::take(job) {
+                let node = &nodes[b];
+                let own = own.unwrap_or_else(|| (DVector::zeros(0), DVector::zeros(0)));
+                let (u, l) = match order.up[b] {
+                    Some((p, e)) => {
+                        let (sign, f) = self.coefficient(p, e);
+                        let du_p = if p == root {
+                            root_u
+                        } else {
+                            du[p].as_ref().expect("inner neighbours come first")
+                        };
+                        // The inner neighbour's change of its coupled
+                        // quantities.
+                        let q = f * du_p * sign;
+                        node.pivot.substitute(own, node.edge.clone(), &q)
+                    }
+                    None => own,
+                };
+                let lambda = l.rows(node.edge.start, node.edge.len()).into_owned();
+                du[b] = Some(u.clone());
+                done.push((b, u, lambda));
+            }
+            done
+        });
         let mut swept = Swept {
             du: vec![DVector::zeros(0); n],
-            edges: vec![DVector::zeros(0); topology.edges().len()],
+            edges: vec![DVector::zeros(0); self.topology.edges().len()],
         };
-        // Parents before children.
-        for &b in topology.preorder() {
-            let node = &nodes[b];
-            let own = std::mem::replace(&mut forward[b], (DVector::zeros(0), DVector::zeros(0)));
-            let toward = topology.parent(b).zip(topology.slot(b));
-            let (u, l) = match toward.and_then(|(p, j)| Some((p, self.sens[p].to_children.get(j)?)))
-            {
-                Some((p, f)) => {
-                    // The parent's change of its coupled quantities.
-                    let q = f * &swept.du[p];
-                    node.pivot.substitute(own, node.edge.clone(), &q)
-                }
-                None => own,
-            };
-            if let Some(edge) = topology.edge_of(b) {
-                swept.edges[edge] = l.rows(node.edge.start, node.edge.len()).into_owned();
+        swept.du[root] = root_u.clone();
+        for (b, u, lambda) in branches.into_iter().flatten() {
+            if let Some((_, e)) = order.up[b] {
+                swept.edges[e] = lambda;
             }
             swept.du[b] = u;
         }
@@ -457,17 +661,124 @@ mod tests {
         let topology = Topology::line(1);
         let qp = CoupledQp {
             topology: &topology,
+            elimination: &Elimination::new(&topology),
             sens: std::slice::from_ref(&sens),
             mismatch: &[],
             duals: &[],
             slack_penalty: 1e5,
             sigma: 0.0,
             steps: 1,
+            threads: 1,
         };
         let step = qp.solve().expect("a convex pivot");
         assert!((step.du[0][1] - 1.0).abs() < 1e-6, "{}", step.du[0]);
         assert!((step.du[0][0] + 0.5).abs() < 1e-6, "{}", step.du[0]);
         assert_eq!(step.regularized, 0);
         assert!(step.sweeps < MAX_SWEEPS);
+    }
+
+    #[test]
+    fn the_sweeps_run_from_the_leaves_to_the_center() {
+        let line = Elimination::new(&Topology::line(5));
+        assert_eq!(line.root, 2);
+        assert_eq!(line.branches, vec![vec![0, 1], vec![4, 3]]);
+        assert_eq!(line.up[0], Some((1, 0)));
+        assert_eq!(line.up[3], Some((2, 2)));
+        // A → B → C → D and A → E → F → G: the center is A.
+        let parents = [None, Some(0), Some(1), Some(2), Some(0), Some(4), Some(5)];
+        let tree = Elimination::new(&Topology::from_parents(&parents).expect("a tree"));
+        assert_eq!(tree.root, 0);
+        assert_eq!(tree.branches, vec![vec![3, 2, 1], vec![6, 5, 4]]);
+        let one = Elimination::new(&Topology::line(1));
+        assert_eq!((one.root, one.branches.len()), (0, 0));
+    }
+
+    /// Three buildings on a line, no inequalities: the QP is the
+    /// unconstrained quadratic in Δu with every edge's slack
+    /// s_e = r_e + A_u Δu_u − A_d Δu_d substituted, and λ_QP = λ + μ s. The
+    /// sweep runs from both ends to the middle building, so building 0
+    /// holds its edge's rows as the edge's parent and building 2 as its
+    /// child; on one thread and on two.
+    #[test]
+    fn the_sweep_solves_the_coupled_qp_of_a_line() {
+        let k = 2;
+        let rows =
+            |seed: f64| DMatrix::from_fn(4, k, |i, j| ((i * k + j) as f64 * 0.37 + seed).sin());
+        let sens: Vec<Sensitivity> = (0..3)
+            .map(|b| {
+                let x = b as f64;
+                let mut w = DMatrix::from_row_slice(2, 2, &[2.0, 0.3, 0.3, 1.5]);
+                w += DMatrix::identity(2, 2) * (0.1 * x);
+                Sensitivity {
+                    w,
+                    g: DVector::from_column_slice(&[1.0 - x, 0.5 * x]),
+                    s: DMatrix::zeros(0, k),
+                    equalities: DMatrix::zeros(0, k),
+                    inequalities: Vec::new(),
+                    to_parent: (b > 0).then(|| rows(1.0 + x)),
+                    to_children: if b < 2 {
+                        vec![rows(2.0 + x)]
+                    } else {
+                        Vec::new()
+                    },
+                }
+            })
+            .collect();
+        let coupling = |seed: f64| {
+            Coupling::from_array(std::array::from_fn(|q| vec![(q as f64 + seed).cos()]))
+        };
+        let mismatch = [coupling(0.5), coupling(1.5)];
+        let duals = [coupling(2.5), coupling(3.5)];
+        let mu = 10.0;
+        // The reference: (W + μ Σ Bᵀ B) Δu = −g − Σ Bᵀ (λ + μ r).
+        let edge_rows = |e: usize| {
+            let mut b = DMatrix::zeros(4, 3 * k);
+            b.columns_mut(e * k, k).copy_from(&sens[e].to_children[0]);
+            b.columns_mut((e + 1) * k, k)
+                .copy_from(&(-sens[e + 1].to_parent.as_ref().expect("a child")));
+            b
+        };
+        let mut h = DMatrix::zeros(3 * k, 3 * k);
+        let mut rhs = DVector::zeros(3 * k);
+        for (b, s) in sens.iter().enumerate() {
+            h.view_mut((b * k, b * k), (k, k)).copy_from(&s.w);
+            rhs.rows_mut(b * k, k).copy_from(&(-&s.g));
+        }
+        for e in 0..2 {
+            let b = edge_rows(e);
+            h += b.transpose() * &b * mu;
+            rhs -= b.transpose() * (flat(&duals[e]) + flat(&mismatch[e]) * mu);
+        }
+        let du = h.cholesky().expect("convex").solve(&rhs);
+        let topology = Topology::line(3);
+        let elimination = Elimination::new(&topology);
+        for threads in [1, 2] {
+            let qp = CoupledQp {
+                topology: &topology,
+                elimination: &elimination,
+                sens: &sens,
+                mismatch: &mismatch,
+                duals: &duals,
+                slack_penalty: mu,
+                sigma: 0.0,
+                steps: 1,
+                threads,
+            };
+            let step = qp.solve().expect("a convex pivot");
+            for b in 0..3 {
+                let want = du.rows(b * k, k);
+                assert!(
+                    (&step.du[b] - want).amax() < 1e-8,
+                    "{b}: {} {want}",
+                    step.du[b]
+                );
+            }
+            for e in 0..2 {
+                let s = flat(&mismatch[e]) + edge_rows(e) * &du;
+                let want = flat(&duals[e]) + s * mu;
+                let got = flat(&step.lambda[e]);
+                assert!((&got - &want).amax() < 1e-7, "{e}: {got} {want}");
+            }
+        }
     }
 }
