@@ -51,6 +51,10 @@ const T_START: f64 = 0.1;
 /// The initial complementarity z t of every inequality.
 const ZT_START: f64 = 1e2;
 
+/// The fewest buildings whose sweeps run their branches on threads (a
+/// thread costs about 60 µs to start, a building's pivot about as much).
+const PARALLEL_SWEEP_BUILDINGS: usize = 24;
+
 /// A negative eigenvalue λ of a building's W whose pivot must be made
 /// convex becomes this × |λ| ([`Convexity`]): positive, so the pivot is
 /// convex, and small, so the step still goes far along the direction of
@@ -367,6 +371,17 @@ impl CoupledQp<'_> {
         })
     }
 
+    /// Threads for the branches of a sweep: one below
+    /// [`PARALLEL_SWEEP_BUILDINGS`] buildings, where starting the threads
+    /// costs more than the work they share.
+    fn sweep_threads(&self) -> usize {
+        if self.sens.len() < PARALLEL_SWEEP_BUILDINGS {
+            1
+        } else {
+            self.threads
+        }
+    }
+
     /// Building b's coefficients in the coupling rows of edge e, with
     /// their sign: −(its rows to its parent) if it is the edge's child,
     /// +(its rows to that child) if it is the parent.
@@ -406,17 +421,18 @@ impl CoupledQp<'_> {
             .collect();
         let root_job = take(order.root);
         type Done = (usize, NodeFactor, Option<DMatrix<f64>>, NodeConvexity);
-        let branches: Vec<Option<Vec<Done>>> = parallel(&mut jobs, self.threads, |_, job| {
-            let mut outer: Vec<Option<DMatrix<f64>>> = vec![None; n];
-            let mut done = Vec::with_capacity(job.len());
-            for (b, mut conv) in std::mem::take(job) {
-                let a = self.block(b, &data[b].0, &ratios[b]);
-                let (node, block) = self.factor_node(b, a, &outer, &mut conv)?;
-                outer[b].clone_from(&block);
-                done.push((b, node, block, conv));
-            }
-            Some(done)
-        });
+        let branches: Vec<Option<Vec<Done>>> =
+            parallel(&mut jobs, self.sweep_threads(), |_, job| {
+                let mut outer: Vec<Option<DMatrix<f64>>> = vec![None; n];
+                let mut done = Vec::with_capacity(job.len());
+                for (b, mut conv) in std::mem::take(job) {
+                    let a = self.block(b, &data[b].0, &ratios[b]);
+                    let (node, block) = self.factor_node(b, a, &outer, &mut conv)?;
+                    outer[b].clone_from(&block);
+                    done.push((b, node, block, conv));
+                }
+                Some(done)
+            });
         let mut nodes: Vec<Option<NodeFactor>> = (0..n).map(|_| None).collect();
         let mut outer: Vec<Option<DMatrix<f64>>> = vec![None; n];
         for done in branches {
@@ -552,7 +568,7 @@ impl CoupledQp<'_> {
                     .collect()
             })
             .collect();
-        let branches = parallel(&mut jobs, self.threads, |_, job| {
+        let branches = parallel(&mut jobs, self.sweep_threads(), |_, job| {
             let mut forward: Vec<Option<Forward>> = vec![None; n];
             for (b, r) in std::mem::take(job) {
                 forward[b] = Some(forward_of(b, r, &forward));
@@ -583,7 +599,7 @@ impl CoupledQp<'_> {
             })
             .collect();
         let root_u = &root_u;
-        let branches = parallel(&mut jobs, self.threads, |_, job| {
+        let branches = parallel(&mut jobs, self.sweep_threads(), |_, job| {
             let mut du: Vec<Option<DVector<f64>>> = vec![None; n];
             let mut done = Vec::with_capacity(job.len());
             for (b, own) in std::mem::take(job) {
@@ -693,18 +709,17 @@ mod tests {
         assert_eq!((one.root, one.branches.len()), (0, 0));
     }
 
-    /// Three buildings on a line, no inequalities: the QP is the
+    /// A line of `n` buildings, no inequalities: the QP is the
     /// unconstrained quadratic in Δu with every edge's slack
     /// s_e = r_e + A_u Δu_u − A_d Δu_d substituted, and λ_QP = λ + μ s. The
-    /// sweep runs from both ends to the middle building, so building 0
-    /// holds its edge's rows as the edge's parent and building 2 as its
-    /// child; on one thread and on two.
-    #[test]
-    fn the_sweep_solves_the_coupled_qp_of_a_line() {
+    /// sweep runs from both ends to the middle building, so the buildings
+    /// before it hold their edge's rows as the edge's parent and those after
+    /// it as its child; on one thread and on two, to the bit.
+    fn sweep_solves_the_coupled_qp_of_a_line(n: usize) {
         let k = 2;
         let rows =
             |seed: f64| DMatrix::from_fn(4, k, |i, j| ((i * k + j) as f64 * 0.37 + seed).sin());
-        let sens: Vec<Sensitivity> = (0..3)
+        let sens: Vec<Sensitivity> = (0..n)
             .map(|b| {
                 let x = b as f64;
                 let mut w = DMatrix::from_row_slice(2, 2, &[2.0, 0.3, 0.3, 1.5]);
@@ -716,7 +731,7 @@ mod tests {
                     equalities: DMatrix::zeros(0, k),
                     inequalities: Vec::new(),
                     to_parent: (b > 0).then(|| rows(1.0 + x)),
-                    to_children: if b < 2 {
+                    to_children: if b + 1 < n {
                         vec![rows(2.0 + x)]
                     } else {
                         Vec::new()
@@ -727,32 +742,32 @@ mod tests {
         let coupling = |seed: f64| {
             Coupling::from_array(std::array::from_fn(|q| vec![(q as f64 + seed).cos()]))
         };
-        let mismatch = [coupling(0.5), coupling(1.5)];
-        let duals = [coupling(2.5), coupling(3.5)];
+        let mismatch: Vec<Coupling> = (1..n).map(|e| coupling(e as f64 - 0.5)).collect();
+        let duals: Vec<Coupling> = (1..n).map(|e| coupling(e as f64 + 1.5)).collect();
         let mu = 10.0;
         // The reference: (W + μ Σ Bᵀ B) Δu = −g − Σ Bᵀ (λ + μ r).
         let edge_rows = |e: usize| {
-            let mut b = DMatrix::zeros(4, 3 * k);
+            let mut b = DMatrix::zeros(4, n * k);
             b.columns_mut(e * k, k).copy_from(&sens[e].to_children[0]);
             b.columns_mut((e + 1) * k, k)
                 .copy_from(&(-sens[e + 1].to_parent.as_ref().expect("a child")));
             b
         };
-        let mut h = DMatrix::zeros(3 * k, 3 * k);
-        let mut rhs = DVector::zeros(3 * k);
+        let mut h = DMatrix::zeros(n * k, n * k);
+        let mut rhs = DVector::zeros(n * k);
         for (b, s) in sens.iter().enumerate() {
             h.view_mut((b * k, b * k), (k, k)).copy_from(&s.w);
             rhs.rows_mut(b * k, k).copy_from(&(-&s.g));
         }
-        for e in 0..2 {
+        for e in 0..n - 1 {
             let b = edge_rows(e);
             h += b.transpose() * &b * mu;
             rhs -= b.transpose() * (flat(&duals[e]) + flat(&mismatch[e]) * mu);
         }
         let du = h.cholesky().expect("convex").solve(&rhs);
-        let topology = Topology::line(3);
+        let topology = Topology::line(n);
         let elimination = Elimination::new(&topology);
-        for threads in [1, 2] {
+        let solve = |threads: usize| {
             let qp = CoupledQp {
                 topology: &topology,
                 elimination: &elimination,
@@ -764,21 +779,31 @@ mod tests {
                 steps: 1,
                 threads,
             };
-            let step = qp.solve().expect("a convex pivot");
-            for b in 0..3 {
-                let want = du.rows(b * k, k);
-                assert!(
-                    (&step.du[b] - want).amax() < 1e-8,
-                    "{b}: {} {want}",
-                    step.du[b]
-                );
-            }
-            for e in 0..2 {
-                let s = flat(&mismatch[e]) + edge_rows(e) * &du;
-                let want = flat(&duals[e]) + s * mu;
-                let got = flat(&step.lambda[e]);
-                assert!((&got - &want).amax() < 1e-7, "{e}: {got} {want}");
-            }
+            qp.solve().expect("a convex pivot")
+        };
+        let (one, two) = (solve(1), solve(2));
+        for b in 0..n {
+            let want = du.rows(b * k, k);
+            assert!(
+                (&one.du[b] - want).amax() < 1e-8,
+                "{b}: {} {want}",
+                one.du[b]
+            );
+            assert_eq!(one.du[b], two.du[b]);
         }
+        for e in 0..n - 1 {
+            let s = flat(&mismatch[e]) + edge_rows(e) * &du;
+            let want = flat(&duals[e]) + s * mu;
+            let got = flat(&one.lambda[e]);
+            assert!((&got - &want).amax() < 1e-7, "{e}: {got} {want}");
+            assert_eq!(one.lambda[e], two.lambda[e]);
+        }
+    }
+
+    #[test]
+    fn the_sweep_solves_the_coupled_qp_of_a_line() {
+        sweep_solves_the_coupled_qp_of_a_line(3);
+        // Above PARALLEL_SWEEP_BUILDINGS: the two halves on two threads.
+        sweep_solves_the_coupled_qp_of_a_line(PARALLEL_SWEEP_BUILDINGS + 6);
     }
 }
