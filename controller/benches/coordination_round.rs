@@ -1,13 +1,20 @@
-//! One coordination round of the paper's three-building network, for each
-//! method: an ADMM iteration (SPEC §3.3: three warm-started subproblem
-//! solves in Gauss–Seidel order and the multiplier update) and an ALADIN
-//! round (SPEC §6.3: the local solves, the sensitivities and the coupled
-//! step's sweeps), from the state recorded after four closed-loop steps of
-//! the scarcity scenario (SPEC §5.3).
+//! One coordination round of the paper's three-building network and of the
+//! lines of 10, 30 and 100 buildings (SPEC §6.1), for each method: an ADMM
+//! iteration (SPEC §3.3: the warm-started subproblem solves in Gauss–Seidel
+//! order and the multiplier update) and an ALADIN round (SPEC §6.3: the
+//! local solves, the sensitivities and the coupled step's sweeps, on the
+//! machine's threads as `dhn run` does), from the state recorded after four
+//! closed-loop steps of the scarcity scenario (SPEC §5.3, scaled as in
+//! §6.1: T_b 15, 16, 17 °C repeating, the producer at 5 kg/s per building,
+//! its flow rate limit 2N/3 kg/s per step).
 //!
 //! Each measured round continues from the previous one's plans and
 //! multipliers (near the step's converged point), so it is the cost of a
-//! late round; early rounds of a step take more SQP steps.
+//! late round; early rounds of a step take more SQP steps. An ALADIN round
+//! whose residuals meet its rule ends before the coupled step (`sweeps` 0
+//! in the printed round), as the recorded ones at 3, 10 and 30 buildings
+//! do: those time the local solves and the residuals only. The one at 100
+//! buildings takes its coupled step (25 Newton systems).
 // A benchmark binary has no API; `criterion_group!` defines an undocumented
 // `pub fn benches` that no doc comment can reach.
 #![allow(missing_docs)]
@@ -23,37 +30,50 @@ use models::{Inputs, Network, Plant, Segment, Stepper};
 
 const C: f64 = 273.15;
 
-fn recorded(coordination: Coordination) -> Dmpc {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../scenarios/networks/paper-3.json"
+/// The networks: (buildings, file).
+const NETWORKS: [(usize, &str); 4] = [
+    (3, "paper-3"),
+    (10, "line-10"),
+    (30, "line-30"),
+    (100, "line-100"),
+];
+
+fn recorded(coordination: Coordination, n: usize, name: &str) -> Dmpc {
+    let path = format!(
+        "{}/../scenarios/networks/{name}.json",
+        env!("CARGO_MANIFEST_DIR")
     );
-    let network = Network::from_file(path.as_ref()).expect("paper network");
+    let network = Network::from_file(path.as_ref()).expect("network");
     let plant = Plant::new(network.clone()).expect("plant");
     let l = plant.layout();
     let mut x = plant.uniform_state(C + 50.0, C + 16.0);
-    for (i, t) in [15.0, 16.0, 17.0].iter().enumerate() {
-        x[l.at(i, Segment::Building)] = C + t;
+    for i in 0..n {
+        x[l.at(i, Segment::Building)] = C + [15.0, 16.0, 17.0][i % 3];
         x[l.at(i, Segment::R)] = C + 30.0;
     }
     x[l.bypass(0)] = C + 30.0;
+    // The producer's flow at 5 kg/s per building, its rate limit 2N/3.
+    let producer = 5.0 * n as f64;
+    let mut tuning = DmpcTuning {
+        coordination,
+        ..DmpcTuning::default()
+    };
+    tuning.rate_limits.flow_kg_s = producer / 7.5;
     let mut ctrl = Dmpc::new(
         network,
         900.0,
         Profile::constant(C - 5.0),
-        vec![Profile::constant(C + 18.0); 3],
-        DmpcTuning {
-            coordination,
-            ..DmpcTuning::default()
-        },
-        (C + 50.0, 15.0),
+        vec![Profile::constant(C + 18.0); n],
+        tuning,
+        (C + 50.0, producer),
     )
     .expect("controller");
+    ctrl.set_threads(std::thread::available_parallelism().map_or(1, |t| t.get()));
     let mut applied = Inputs {
         ambient_temp_k: C - 5.0,
         supply_temp_set_k: C + 50.0,
-        producer_flow_set_kg_s: 15.0,
-        flow_requests_kg_s: vec![0.0; 3],
+        producer_flow_set_kg_s: producer,
+        flow_requests_kg_s: vec![0.0; n],
         bypass_flow_sets_kg_s: vec![0.0],
     };
     let mut stepper = Stepper::new();
@@ -71,21 +91,26 @@ fn recorded(coordination: Coordination) -> Dmpc {
 }
 
 fn bench_round(c: &mut Criterion) {
-    for (name, coordination) in [
-        ("admm", Coordination::Admm(AdmmSettings::default())),
-        ("aladin", Coordination::Aladin(AladinSettings::default())),
-    ] {
-        let mut ctrl = recorded(coordination);
-        c.bench_function(&format!("{name} round, 3 buildings (warm)"), |b| {
-            b.iter(|| ctrl.extra_round().expect("round"))
-        });
-        let report = ctrl.extra_round().expect("round");
-        eprintln!(
-            "{name}: last round {:?}, SQP iterations per building {:?}",
-            report.rounds.last(),
-            report.work.sqp_iterations
-        );
+    let mut group = c.benchmark_group("coordination round (warm)");
+    group.sample_size(10);
+    for (n, name) in NETWORKS {
+        for (method, coordination) in [
+            ("admm", Coordination::Admm(AdmmSettings::default())),
+            ("aladin", Coordination::Aladin(AladinSettings::default())),
+        ] {
+            let mut ctrl = recorded(coordination, n, name);
+            group.bench_function(format!("{method}, {n} buildings"), |b| {
+                b.iter(|| ctrl.extra_round().expect("round"))
+            });
+            let report = ctrl.extra_round().expect("round");
+            eprintln!(
+                "{method}, {n} buildings: last round {:?}, most SQP iterations of a building {:?}",
+                report.rounds.last(),
+                report.work.sqp_iterations.iter().max()
+            );
+        }
     }
+    group.finish();
 }
 
 criterion_group!(benches, bench_round);

@@ -222,8 +222,9 @@ impl Dmpc {
         self.last_report.as_ref()
     }
 
-    /// Lets the agents' local solves of a round run on up to `threads`
-    /// threads (the results do not depend on it).
+    /// Lets the agents' local solves of a round, and the branches of
+    /// ALADIN's coupled step, run on up to `threads` threads (the results
+    /// do not depend on it).
     pub fn set_threads(&mut self, threads: usize) {
         self.threads = threads.max(1);
     }
