@@ -1,8 +1,8 @@
 //! DMPC at scale (SPEC §6.3, §6.4) under the default coordination
 //! (ALADIN): the scale scenarios `line-10` and `line-30` (10 h, SPEC §6.1)
 //! and the trees `tree-7` and `tree-40` with the CMPC oracle of every step
-//! (`--cmpc-gap`), `line-10` on one and on two threads, byte for byte, and
-//! their closed loops against CMPC's.
+//! (`--cmpc-gap`), `line-10` and `line-30` on one and on two threads, byte
+//! for byte, and their closed loops against CMPC's.
 
 use std::collections::HashMap;
 use std::fs;
@@ -84,19 +84,27 @@ fn check(name: &str, f: &Figures, mean_rounds: f64) {
     );
 }
 
+/// Runs `name` on one thread and on two into `dir`, checks that
+/// `results.csv` and `coordination.csv` are the same byte for byte, and
+/// returns the one-thread run's folder.
+fn on_one_and_two_threads(name: &str, dir: &Path) -> std::path::PathBuf {
+    let (one, two) = (dir.join("one"), dir.join("two"));
+    run(name, 1, &one);
+    run(name, 2, &two);
+    for file in ["results.csv", "coordination.csv"] {
+        let read = |dir: &Path| fs::read(dir.join(file)).expect("an output");
+        assert!(
+            read(&one) == read(&two),
+            "{name}: {file} differs between --threads 1 and --threads 2"
+        );
+    }
+    one
+}
+
 #[test]
 fn line_10_reaches_the_centralized_optimum_on_any_thread_count() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    let (one, two) = (tmp.path().join("one"), tmp.path().join("two"));
-    run("scale/line-10", 1, &one);
-    run("scale/line-10", 2, &two);
-    let results = |dir: &Path| fs::read(dir.join("results.csv")).expect("results.csv");
-    assert!(
-        results(&one) == results(&two),
-        "results.csv differs between --threads 1 and --threads 2"
-    );
-    let coordination = |dir: &Path| fs::read(dir.join("coordination.csv")).expect("log");
-    assert!(coordination(&one) == coordination(&two));
+    let one = on_one_and_two_threads("scale/line-10", tmp.path());
     check("line-10", &figures(&one), 10.0);
 
     as_good_as_cmpc("scale/cmpc-line-10", &one, tmp.path());
@@ -133,12 +141,12 @@ fn as_good_as_cmpc(cmpc_name: &str, dmpc: &Path, dir: &Path) -> serde_json::Valu
 }
 
 #[test]
-fn line_30_reaches_the_centralized_optimum() {
+fn line_30_reaches_the_centralized_optimum_on_any_thread_count() {
+    // From 24 buildings on, the coupled step's two halves run on threads.
     let tmp = tempfile::tempdir().expect("temp dir");
-    let out = tmp.path().join("dmpc");
-    run("scale/line-30", 2, &out);
-    check("line-30", &figures(&out), 10.0);
-    as_good_as_cmpc("scale/cmpc-line-30", &out, tmp.path());
+    let one = on_one_and_two_threads("scale/line-30", tmp.path());
+    check("line-30", &figures(&one), 10.0);
+    as_good_as_cmpc("scale/cmpc-line-30", &one, tmp.path());
 }
 
 /// A tree DMPC run against its CMPC run, and no building starving: every
