@@ -32,7 +32,7 @@ pub(crate) const M_NEXT: usize = 5;
 pub(crate) const T_NEXT: usize = 6;
 
 /// A building's place in the network, derived from the topology.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Role {
     /// The root, next to the producer: T_in, ṁ_F are the producer's
     /// set-points.
