@@ -21,7 +21,7 @@
 //! enter its pivot as Gᵀ (z/t) G. The step length (fraction to the
 //! boundary) and the barrier parameter are minima and sums over the
 //! buildings, a scalar each way along the tree.
-
+//!
 //! SPEC §6.3 holds the local solutions' active constraints as equalities;
 //! a step across a constraint that was not active is then unbounded, and a
 //! constraint held although the coupled step would leave it makes the QP
@@ -59,9 +59,10 @@ const PARALLEL_SWEEP_BUILDINGS: usize = 24;
 /// convex becomes this × |λ| ([`Convexity`]): positive, so the pivot is
 /// convex, and small, so the step still goes far along the direction of
 /// negative curvature (mirroring it, 1, gave a step a tenth as long).
-/// Measured on the paper's `dmpc-24h` under ALADIN: 1 → 91.7 % of the steps
-/// within 1 % of CMPC, 0.1 → 94.8 %, 0.01 → 96.9 % (but `line-30`'s worst
-/// discomfort 7 % above CMPC's).
+/// Measured on the paper's `dmpc-24h` under ALADIN, with the sweep then
+/// rooted at the producer: 1 → 91.7 % of the steps within 1 % of CMPC,
+/// 0.1 → 94.8 %, 0.01 → 96.9 % (but `line-30`'s worst discomfort 7 % above
+/// CMPC's).
 const CURVATURE_KEPT: f64 = 0.1;
 
 /// The Newton systems of one QP whose convexity correction is chosen
@@ -182,7 +183,7 @@ pub(super) struct QpSolution {
 struct NodeFactor {
     pivot: Pivot,
     /// The right-hand side of its rows: 0 on its mass balances, the
-    /// edge's target on the rows of the edge to its parent.
+    /// edge's target on the rows of its edge toward the center.
     r_l: DVector<f64>,
     /// Where its edge rows sit among its rows.
     edge: std::ops::Range<usize>,
@@ -398,7 +399,8 @@ impl CoupledQp<'_> {
 
     /// Factorizes one Newton system by the elimination sweep from the
     /// leaves to the center ([`Elimination`]; its branches in parallel),
-    /// every building's block `blocks[b]` with its mass balances and the
+    /// every building's block ([`Self::block`], from its inequalities
+    /// `data[b]` and their z/t `ratios[b]`) with its mass balances and the
     /// rows of its edge toward the center: a building takes its outer
     /// neighbours' edge blocks −Fᵀ B F into its own and sends its inner
     /// neighbour its edge's block B of its pivot's inverse. A building
