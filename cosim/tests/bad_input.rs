@@ -14,22 +14,14 @@ use std::path::{Path, PathBuf};
 
 mod common;
 use common::limited::{run_limited, Limits};
-use common::{assert_short_numbers, packed_fmu, repo, scenario_copy, text};
+use common::{assert_short_numbers, dhn_run, packed_fmu, repo, scenario_copy, text};
 
 const OPEN_LOOP: &str = "scenarios/open-loop/24h.json";
 
 /// `dhn run SCENARIO --out DIR --quiet [extra…]` under the default limits:
 /// (success, stderr).
 fn run(scenario: &Path, out: &Path, extra: &[&str]) -> (bool, String) {
-    let mut args = vec![
-        "run",
-        scenario.to_str().expect("UTF-8"),
-        "--out",
-        out.to_str().expect("UTF-8"),
-        "--quiet",
-    ];
-    args.extend(extra);
-    let output = run_limited(&args, &Limits::default());
+    let output = dhn_run(scenario, out, extra);
     (output.status.success(), text(&output.stderr))
 }
 

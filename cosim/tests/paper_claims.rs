@@ -10,7 +10,7 @@ use std::collections::HashMap;
 use std::path::Path;
 
 mod common;
-use common::{dhn, repo, run_quiet, scenario_copy, text};
+use common::{dhn_run, repo, run_quiet, scenario_copy, text};
 
 /// The coordination methods: the paper's scenarios as they are (ADMM), and
 /// the same under ALADIN.
@@ -71,13 +71,7 @@ fn columns(path: &Path) -> HashMap<String, Vec<f64>> {
 fn run(name: &str, method: Method) -> tempfile::TempDir {
     let dir = tempfile::tempdir().expect("temp dir");
     let scenario = method.scenario(dir.path(), name);
-    let out = dhn(&[
-        "run",
-        scenario.to_str().expect("utf-8"),
-        "--out",
-        dir.path().join("out").to_str().expect("utf-8"),
-        "--quiet",
-    ]);
+    let out = dhn_run(&scenario, &dir.path().join("out"), &[]);
     assert!(out.status.success(), "{name}: {}", text(&out.stderr));
     dir
 }
@@ -251,14 +245,7 @@ fn shares_the_flow_and_is_fairer_than_decmpc(method: Method) {
 fn share_within_one_percent_of_cmpc(name: &str, method: Method) -> f64 {
     let dir = tempfile::tempdir().expect("temp dir");
     let scenario = method.scenario(dir.path(), name);
-    let out = dhn(&[
-        "run",
-        scenario.to_str().expect("utf-8"),
-        "--out",
-        dir.path().join("out").to_str().expect("utf-8"),
-        "--quiet",
-        "--cmpc-gap",
-    ]);
+    let out = dhn_run(&scenario, &dir.path().join("out"), &["--cmpc-gap"]);
     assert!(out.status.success(), "{name}: {}", text(&out.stderr));
     let c = columns(&dir.path().join("out/results.csv"));
     let gaps = &c["ctrl.cmpc_gap"][..c["time"].len() - 1];

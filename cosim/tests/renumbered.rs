@@ -223,17 +223,10 @@ fn short(dir: &Path, scenario: &str) -> PathBuf {
 
 /// `dhn run SCENARIO --out OUT --quiet [--fmu FMU]`.
 fn dhn_run(scenario: &Path, out: &Path, fmu: Option<&Path>) -> std::process::Output {
-    let mut args = vec![
-        "run",
-        scenario.to_str().expect("UTF-8 path"),
-        "--out",
-        out.to_str().expect("UTF-8 path"),
-        "--quiet",
-    ];
-    if let Some(fmu) = fmu {
-        args.extend(["--fmu", fmu.to_str().expect("UTF-8 path")]);
-    }
-    common::dhn(&args)
+    let extra: Vec<&str> = fmu.map_or_else(Vec::new, |fmu| {
+        vec!["--fmu", fmu.to_str().expect("UTF-8 path")]
+    });
+    common::dhn_run(scenario, out, &extra)
 }
 
 #[test]

@@ -41,8 +41,8 @@ pub fn dhn(args: &[&str]) -> Output {
     limited::run_limited(args, &limited::Limits::default())
 }
 
-/// `dhn run SCENARIO --out OUT --quiet EXTRA…`, which must succeed.
-pub fn run_quiet(scenario: &Path, out: &Path, extra: &[&str]) {
+/// `dhn run SCENARIO --out OUT --quiet EXTRA…` under the default limits.
+pub fn dhn_run(scenario: &Path, out: &Path, extra: &[&str]) -> Output {
     let mut args = vec![
         "run",
         scenario.to_str().expect("utf-8"),
@@ -51,7 +51,12 @@ pub fn run_quiet(scenario: &Path, out: &Path, extra: &[&str]) {
         "--quiet",
     ];
     args.extend_from_slice(extra);
-    let output = dhn(&args);
+    dhn(&args)
+}
+
+/// `dhn run SCENARIO --out OUT --quiet EXTRA…`, which must succeed.
+pub fn run_quiet(scenario: &Path, out: &Path, extra: &[&str]) {
+    let output = dhn_run(scenario, out, extra);
     assert!(
         output.status.success(),
         "{}: {}",
