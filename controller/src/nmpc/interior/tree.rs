@@ -191,6 +191,17 @@ fn coefficients(all: &[ReducedRow], rows: &[usize], block: usize, n: usize) -> D
     m
 }
 
+/// (L Lᵀ)⁻¹ b for many right-hand sides: the forward solve on L and the
+/// backward one on its transpose, both by columns (nalgebra's own
+/// `Cholesky::solve` does the backward one by dot products, twice as slow
+/// on a pivot's blocks).
+fn cholesky_solve(chol: &Cholesky<f64, Dyn>, mut b: DMatrix<f64>) -> DMatrix<f64> {
+    let l = chol.l_dirty();
+    l.solve_lower_triangular_mut(&mut b);
+    l.transpose().solve_upper_triangular_mut(&mut b);
+    b
+}
+
 /// `m` with its rows scaled by `d`.
 fn scale_rows(d: &DVector<f64>, m: &DMatrix<f64>) -> DMatrix<f64> {
     let mut out = m.clone();
@@ -201,24 +212,45 @@ fn scale_rows(d: &DVector<f64>, m: &DMatrix<f64>) -> DMatrix<f64> {
     out
 }
 
+/// A pivot's rows E and their regularization D, with the products EᵀE and
+/// Eᵀ D E every factorization of the pivot needs: an interior point
+/// factorizes a node's pivot with the same rows in every Newton system, so
+/// they are built once.
+#[derive(Debug, Clone)]
+pub(crate) struct PivotRows {
+    e: DMatrix<f64>,
+    d: DVector<f64>,
+    ete: DMatrix<f64>,
+    etde: DMatrix<f64>,
+}
+
+impl PivotRows {
+    /// The rows `e` (rows × inputs) and their regularization `d` (> 0).
+    pub fn new(e: DMatrix<f64>, d: DVector<f64>) -> Self {
+        let ete = e.transpose() * &e;
+        let etde = e.transpose() * scale_rows(&d, &e);
+        PivotRows { e, d, ete, etde }
+    }
+}
+
 impl Pivot {
     /// Factorizes M = [A, Eᵀ; E, −D] (D > 0 diagonal); Err if it does not
     /// have the inertia of a convex problem (Q not positive definite for
     /// any ρ tried).
-    pub fn new(a: &DMatrix<f64>, e: DMatrix<f64>, d: DVector<f64>) -> Result<Pivot, WrongInertia> {
+    pub fn new(a: &DMatrix<f64>, rows: &PivotRows) -> Result<Pivot, WrongInertia> {
+        let PivotRows { e, d, ete, etde } = rows;
         let n = a.nrows();
         let d_max = d.iter().fold(1e-300f64, |m, v| m.max(*v));
         let scale = (0..n).map(|i| a[(i, i)].abs()).fold(1.0, f64::max);
         let e_norm = e.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
-        let ete = e.transpose() * &e;
         // ρ of the order that makes Eᵀ(2ρ − ρ²D)E weigh like the pivot, and
         // ρ D ≪ 1 (C positive).
         let rho_cap = 0.25 / d_max;
         let mut rho = (scale / (e_norm * e_norm)).min(rho_cap);
         let mut q_factor = None;
         for _ in 0..4 {
-            let edt = scale_rows(&d.map(|v| rho * rho * v), &e);
-            let q = a + &ete * (2.0 * rho) - e.transpose() * edt;
+            // (Eᵀ D E ρ) ρ: ρ² alone overflows when the pivot has no rows.
+            let q = a + ete * (2.0 * rho) - (etde * rho) * rho;
             if let Some(chol) = q.cholesky() {
                 q_factor = Some(chol);
                 break;
@@ -232,8 +264,8 @@ impl Pivot {
         let q = q_factor.ok_or(wrong)?;
         let c = d.map(|v| 1.0 - rho * v);
         let m = e.nrows();
-        let qe = q.solve(&e.transpose());
-        let eqe = &e * &qe;
+        let qe = cholesky_solve(&q, e.transpose());
+        let eqe = e * &qe;
         let mut minus_s = scale_rows(&c, &scale_rows(&c, &eqe).transpose());
         for i in 0..m {
             minus_s[(i, i)] += d[i];
@@ -241,11 +273,11 @@ impl Pivot {
         let s = minus_s.cholesky().ok_or(wrong)?;
         // M⁻¹ [0; I]: w_λ = −(−S)⁻¹ (I − ρ C E Q⁻¹Eᵀ), w_u = Q⁻¹Eᵀ (ρ I − C w_λ),
         // v_λ = ρ E w_u + w_λ.
-        let w_l = -s.solve(&(DMatrix::identity(m, m) - scale_rows(&c, &eqe) * rho));
+        let w_l = -cholesky_solve(&s, DMatrix::identity(m, m) - scale_rows(&c, &eqe) * rho);
         let y_u = &qe * (DMatrix::identity(m, m) * rho - scale_rows(&c, &w_l));
-        let y_l = &e * &y_u * rho + w_l;
+        let y_l = e * &y_u * rho + w_l;
         Ok(Pivot {
-            e,
+            e: e.clone(),
             rho,
             c,
             q,
@@ -324,7 +356,8 @@ pub(crate) fn factor(
         let own = &tree.node_rows[b];
         let e = coefficients(rows, own, b, n);
         let d = DVector::from_iterator(own.len(), own.iter().map(|&r| delta[r]));
-        let pivot = Pivot::new(&a[b], e, d).map_err(|_| WrongInertia { block: b })?;
+        let pivot =
+            Pivot::new(&a[b], &PivotRows::new(e, d)).map_err(|_| WrongInertia { block: b })?;
         if let Some(p) = tree.parent[b] {
             let f = coefficients(rows, own, p, a[p].nrows());
             // Parent update −Bᵀ M⁻¹ B = −Fᵀ y_λ F.

@@ -36,7 +36,7 @@ pub(super) use elimination::Elimination;
 
 use super::parallel;
 use crate::dmpc::subproblem::{Coupling, Sensitivity};
-use crate::nmpc::Pivot;
+use crate::nmpc::{Pivot, PivotRows};
 use models::Topology;
 
 /// The most interior-point iterations (Newton systems) of one QP.
@@ -105,6 +105,16 @@ pub(super) struct QpSolution {
 /// A building's factorized pivot, kept for the solve of its Newton system.
 struct NodeFactor {
     pivot: Pivot,
+    /// The right-hand side of its rows: 0 on its mass balances, the
+    /// edge's target on the rows of its edge toward the center.
+    r_l: DVector<f64>,
+    /// Where its edge rows sit among its rows.
+    edge: std::ops::Range<usize>,
+}
+
+/// A building's rows in its pivot, the same in every Newton system of a QP.
+struct NodeRows {
+    rows: PivotRows,
     /// The right-hand side of its rows: 0 on its mass balances, the
     /// edge's target on the rows of its edge toward the center.
     r_l: DVector<f64>,
@@ -239,6 +249,7 @@ impl CoupledQp<'_> {
         let mut lambda: Vec<DVector<f64>> = self.duals.iter().map(flat).collect();
         let total: usize = data.iter().map(|(_, h)| h.len()).sum();
         let mut convexity = Convexity::new(n);
+        let rows: Vec<NodeRows> = (0..n).map(|b| self.node_rows(b)).collect();
         let mean_zt = |z: &[DVector<f64>], t: &[DVector<f64>]| {
             let sum: f64 = z.iter().zip(t).map(|(z, t)| z.dot(t)).sum();
             sum / total.max(1) as f64
@@ -252,7 +263,7 @@ impl CoupledQp<'_> {
             if sweeps < FRESH_SYSTEMS {
                 convexity.reset();
             }
-            let nodes = self.factor(&data, &ratios, &mut convexity)?;
+            let nodes = self.factor(&rows, &ratios, &mut convexity)?;
             sweeps += 1;
             let r_u: Vec<DVector<f64>> = (0..n)
                 .map(|b| {
@@ -322,9 +333,9 @@ impl CoupledQp<'_> {
 
     /// Factorizes one Newton system by the elimination sweep from the
     /// leaves to the center ([`Elimination`]; its branches in parallel),
-    /// every building's block ([`Self::block`], from its inequalities
-    /// `data[b]` and their z/t `ratios[b]`) with its mass balances and the
-    /// rows of its edge toward the center: a building takes its outer
+    /// every building's block ([`Self::block`], from its inequalities'
+    /// z/t `ratios[b]`) with its rows `rows[b]` (its mass balances and the
+    /// rows of its edge toward the center): a building takes its outer
     /// neighbours' edge blocks −Fᵀ B F into its own and sends its inner
     /// neighbour its edge's block B of its pivot's inverse. A building
     /// whose pivot does not have the inertia of a convex problem makes its
@@ -332,7 +343,7 @@ impl CoupledQp<'_> {
     /// until it does: [`Convexity`]). None if that fails.
     fn factor(
         &self,
-        data: &[(DMatrix<f64>, DVector<f64>)],
+        rows: &[NodeRows],
         ratios: &[DVector<f64>],
         convexity: &mut Convexity,
     ) -> Option<Vec<NodeFactor>> {
@@ -351,8 +362,8 @@ impl CoupledQp<'_> {
                 let mut outer: Vec<Option<DMatrix<f64>>> = vec![None; n];
                 let mut done = Vec::with_capacity(job.len());
                 for (b, mut conv) in std::mem::take(job) {
-                    let a = self.block(b, &data[b].0, &ratios[b]);
-                    let (node, block) = self.factor_node(b, a, &outer, &mut conv)?;
+                    let a = self.block(b, &ratios[b]);
+                    let (node, block) = self.factor_node(b, &rows[b], a, &outer, &mut conv)?;
                     outer[b].clone_from(&block);
                     done.push((b, node, block, conv));
                 }
@@ -368,21 +379,29 @@ impl CoupledQp<'_> {
             }
         }
         let (b, mut conv) = root_job;
-        let a = self.block(b, &data[b].0, &ratios[b]);
-        let (node, _) = self.factor_node(b, a, &outer, &mut conv)?;
+        let a = self.block(b, &ratios[b]);
+        let (node, _) = self.factor_node(b, &rows[b], a, &outer, &mut conv)?;
         nodes[b] = Some(node);
         convexity.0[b] = conv;
         nodes.into_iter().collect()
     }
 
     /// Building b's pivot block: W + Gᵀ diag(z/t) G + σ I, its
-    /// inequalities G eliminated.
-    fn block(&self, b: usize, g: &DMatrix<f64>, ratios: &DVector<f64>) -> DMatrix<f64> {
-        let mut scaled = g.clone();
-        for (mut row, r) in scaled.row_iter_mut().zip(ratios.iter()) {
-            row *= *r;
+    /// inequalities G eliminated. A row of G is mostly a bound (one
+    /// nonzero): its term is built from its nonzeros only.
+    fn block(&self, b: usize, ratios: &DVector<f64>) -> DMatrix<f64> {
+        let s = &self.sens[b];
+        let mut a = s.w.clone();
+        let mut nonzeros: Vec<(usize, f64)> = Vec::new();
+        for (q, r) in s.inequalities.iter().zip(ratios.iter()) {
+            nonzeros.clear();
+            nonzeros.extend(q.row.iter().copied().enumerate().filter(|(_, v)| *v != 0.0));
+            for &(i, gi) in &nonzeros {
+                for &(j, gj) in &nonzeros {
+                    a[(i, j)] += r * gi * gj;
+                }
+            }
         }
-        let mut a = &self.sens[b].w + g.tr_mul(&scaled);
         for i in 0..a.nrows() {
             a[(i, i)] += self.sigma;
         }
@@ -395,12 +414,11 @@ impl CoupledQp<'_> {
     fn factor_node(
         &self,
         b: usize,
+        rows: &NodeRows,
         mut a: DMatrix<f64>,
         outer: &[Option<DMatrix<f64>>],
         conv: &mut NodeConvexity,
     ) -> Option<(NodeFactor, Option<DMatrix<f64>>)> {
-        let delta_edge = 1.0 / self.slack_penalty;
-        let delta_local = 1e-9 * delta_edge;
         let s = &self.sens[b];
         let k = a.nrows();
         for &(c, e) in &self.elimination.down[b] {
@@ -410,21 +428,6 @@ impl CoupledQp<'_> {
             }
         }
         let a = (&a + a.transpose()) * 0.5;
-        let local = s.equalities.nrows();
-        let inner = self.elimination.up[b];
-        let edge_rows = inner.map_or(0, |(_, e)| self.coefficient(b, e).1.nrows());
-        let rows = local + edge_rows;
-        let mut e = DMatrix::zeros(rows, k);
-        let mut d = DVector::from_element(rows, delta_local);
-        let mut r_l = DVector::zeros(rows);
-        e.rows_mut(0, local).copy_from(&s.equalities);
-        if let Some((_, edge)) = inner {
-            let (sign, m) = self.coefficient(b, edge);
-            e.rows_mut(local, edge_rows).copy_from(&(m * sign));
-            d.rows_mut(local, edge_rows).fill(delta_edge);
-            let target = flat(&self.mismatch[edge]) + flat(&self.duals[edge]) * delta_edge;
-            r_l.rows_mut(local, edge_rows).copy_from(&(-target));
-        }
         // The building's own inertia correction.
         let scale = (0..k).map(|i| a[(i, i)].abs()).fold(1.0, f64::max);
         let mut pivot = None;
@@ -438,7 +441,7 @@ impl CoupledQp<'_> {
             if conv.shift > 0.0 {
                 trial += DMatrix::identity(k, k) * conv.shift;
             }
-            if let Ok(p) = Pivot::new(&trial, e.clone(), d.clone()) {
+            if let Ok(p) = Pivot::new(&trial, &rows.rows) {
                 pivot = Some(p);
                 break;
             }
@@ -456,9 +459,43 @@ impl CoupledQp<'_> {
             };
         }
         let pivot = pivot?;
-        let edge = local..rows;
-        let block = inner.map(|_| pivot.rows_block(edge.clone()));
-        Some((NodeFactor { pivot, r_l, edge }, block))
+        let block = self.elimination.up[b].map(|_| pivot.rows_block(rows.edge.clone()));
+        let node = NodeFactor {
+            pivot,
+            r_l: rows.r_l.clone(),
+            edge: rows.edge.clone(),
+        };
+        Some((node, block))
+    }
+
+    /// Building b's rows in its pivot: its mass balances, then the rows of
+    /// its edge toward the center (none at the center), with their
+    /// regularization and right-hand side.
+    fn node_rows(&self, b: usize) -> NodeRows {
+        let delta_edge = 1.0 / self.slack_penalty;
+        let delta_local = 1e-9 * delta_edge;
+        let s = &self.sens[b];
+        let k = s.w.nrows();
+        let local = s.equalities.nrows();
+        let inner = self.elimination.up[b];
+        let edge_rows = inner.map_or(0, |(_, e)| self.coefficient(b, e).1.nrows());
+        let rows = local + edge_rows;
+        let mut e = DMatrix::zeros(rows, k);
+        let mut d = DVector::from_element(rows, delta_local);
+        let mut r_l = DVector::zeros(rows);
+        e.rows_mut(0, local).copy_from(&s.equalities);
+        if let Some((_, edge)) = inner {
+            let (sign, m) = self.coefficient(b, edge);
+            e.rows_mut(local, edge_rows).copy_from(&(m * sign));
+            d.rows_mut(local, edge_rows).fill(delta_edge);
+            let target = flat(&self.mismatch[edge]) + flat(&self.duals[edge]) * delta_edge;
+            r_l.rows_mut(local, edge_rows).copy_from(&(-target));
+        }
+        NodeRows {
+            rows: PivotRows::new(e, d),
+            r_l,
+            edge: local..rows,
+        }
     }
 
     /// Solves a factorized Newton system for the buildings' input
