@@ -69,10 +69,6 @@ const PARALLEL_SWEEP_BUILDINGS: usize = 24;
 /// CMPC's).
 const CURVATURE_KEPT: f64 = 0.1;
 
-/// The Newton systems of one QP whose convexity correction is chosen
-/// afresh ([`Convexity`]).
-const FRESH_SYSTEMS: usize = 10;
-
 /// The QP's data: the buildings' sensitivities, every edge's mismatch and
 /// multipliers, the coupling slack's penalty μ and the Levenberg term σ.
 pub(super) struct CoupledQp<'a> {
@@ -161,12 +157,17 @@ fn inequalities(s: &Sensitivity) -> (DMatrix<f64>, DVector<f64>) {
 /// curvature of a building's W made small and positive (W + C has W's
 /// eigenvectors, and its positive eigenvalues: the directions of positive
 /// curvature keep their Newton step), then, if that is not enough, a shift
-/// δ I. For the first [`FRESH_SYSTEMS`] Newton systems of a QP the
-/// correction is chosen afresh: a building's barrier terms G^T (z/t) G
-/// grow on the inequalities the QP makes active, and often give its pivot
-/// the right inertia by themselves, so that the QP's solution is the
-/// exact one. Then it is kept (and only raised), so that the interior
-/// point solves one QP to the end.
+/// δ I. The correction is chosen afresh in every Newton system: a
+/// building's barrier terms Gᵀ (z/t) G grow on the inequalities the QP
+/// makes active, and often give its pivot the right inertia by themselves
+/// near the QP's solution, so that the QP solved is the exact one.
+/// Keeping the correction of the 10th system to the QP's end (as before)
+/// solved the corrected QP instead, and ALADIN then stopped by its rule
+/// 1–2 % above the optimum, or drifted away from it round after round
+/// (paper `dmpc-24h` at 9000 s: the flow residual 1464 → 4456 over 27
+/// rounds). The price: a correction that comes and goes from one system
+/// to the next can keep the interior point from settling until
+/// [`MAX_SWEEPS`] (17 of the 136 QPs of `line-100`).
 struct Convexity(Vec<NodeConvexity>);
 
 /// One building's correction.
@@ -260,9 +261,7 @@ impl CoupledQp<'_> {
             let tau = CENTERING * mean_zt(&z, &t);
             let ratios: Vec<DVector<f64>> =
                 z.iter().zip(&t).map(|(z, t)| z.component_div(t)).collect();
-            if sweeps < FRESH_SYSTEMS {
-                convexity.reset();
-            }
+            convexity.reset();
             let nodes = self.factor(&rows, &ratios, &mut convexity)?;
             sweeps += 1;
             let r_u: Vec<DVector<f64>> = (0..n)
