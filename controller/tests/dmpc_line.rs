@@ -75,12 +75,14 @@ fn a_two_building_line_converges_and_heats_both() {
 }
 
 /// Under ALADIN (the default) a lone building's first round moves it from
-/// its center (the shifted or cold plan) to its optimum; the second finds
-/// it there.
+/// its center (the shifted or cold plan) by one Newton step of its own
+/// nonlinear problem, near its optimum; the second round's Newton step
+/// lands within the stopping rule's dual tolerance, which the third
+/// round's local solve confirms.
 #[test]
-fn a_single_building_needs_at_most_two_rounds() {
+fn a_single_building_needs_at_most_three_rounds() {
     for (k, (rounds, stopped, d)) in run(1).iter().enumerate() {
-        assert!(*rounds <= 2.0, "step {k}: {rounds} rounds, {d:?}");
+        assert!(*rounds <= 3.0, "step {k}: {rounds} rounds, {d:?}");
         assert_eq!(*stopped, 1.0, "step {k}: {d:?}");
         assert!(d.flow_requests_kg_s[0] > 0.5, "{d:?}");
     }
