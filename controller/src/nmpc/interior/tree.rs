@@ -213,9 +213,9 @@ fn scale_rows(d: &DVector<f64>, m: &DMatrix<f64>) -> DMatrix<f64> {
 }
 
 /// A pivot's rows E and their regularization D, with the products EᵀE and
-/// Eᵀ D E every factorization of the pivot needs: an interior point
-/// factorizes a node's pivot with the same rows in every Newton system, so
-/// they are built once.
+/// Eᵀ D E every factorization of the pivot needs. An interior point
+/// factorizes a node's pivot with the same rows in every Newton system: a
+/// caller that keeps them (ALADIN's coupled QP) builds them once per QP.
 #[derive(Debug, Clone)]
 pub(crate) struct PivotRows {
     e: DMatrix<f64>,

@@ -30,8 +30,10 @@
 
 use nalgebra::{DMatrix, DVector};
 
+mod convexity;
 mod elimination;
 
+use convexity::{Convexity, NodeConvexity};
 pub(super) use elimination::Elimination;
 
 use super::parallel;
@@ -58,16 +60,6 @@ const ZT_START: f64 = 1e2;
 /// The fewest buildings whose sweeps run their branches on threads (a
 /// thread costs about 60 µs to start, a building's pivot about as much).
 const PARALLEL_SWEEP_BUILDINGS: usize = 24;
-
-/// A negative eigenvalue λ of a building's W whose pivot must be made
-/// convex becomes this × |λ| ([`Convexity`]): positive, so the pivot is
-/// convex, and small, so the step still goes far along the direction of
-/// negative curvature (mirroring it, 1, gave a step a tenth as long).
-/// Measured on the paper's `dmpc-24h` under ALADIN, with the sweep then
-/// rooted at the producer: 1 → 91.7 % of the steps within 1 % of CMPC,
-/// 0.1 → 94.8 %, 0.01 → 96.9 % (but `line-30`'s worst discomfort 7 % above
-/// CMPC's).
-const CURVATURE_KEPT: f64 = 0.1;
 
 /// The QP's data: the buildings' sensitivities, every edge's mismatch and
 /// multipliers, the coupling slack's penalty μ and the Levenberg term σ.
@@ -96,16 +88,6 @@ pub(super) struct QpSolution {
     /// Buildings whose pivot needed an inertia correction in the last
     /// Newton system.
     pub regularized: usize,
-}
-
-/// A building's factorized pivot, kept for the solve of its Newton system.
-struct NodeFactor {
-    pivot: Pivot,
-    /// The right-hand side of its rows: 0 on its mass balances, the
-    /// edge's target on the rows of its edge toward the center.
-    r_l: DVector<f64>,
-    /// Where its edge rows sit among its rows.
-    edge: std::ops::Range<usize>,
 }
 
 /// A building's rows in its pivot, the same in every Newton system of a QP.
@@ -153,73 +135,6 @@ fn inequalities(s: &Sensitivity) -> (DMatrix<f64>, DVector<f64>) {
     (g, h)
 }
 
-/// How the buildings' pivots were made convex: first the negative
-/// curvature of a building's W made small and positive (W + C has W's
-/// eigenvectors, and its positive eigenvalues: the directions of positive
-/// curvature keep their Newton step), then, if that is not enough, a shift
-/// δ I. The correction is chosen afresh in every Newton system: a
-/// building's barrier terms Gᵀ (z/t) G grow on the inequalities the QP
-/// makes active, and often give its pivot the right inertia by themselves
-/// near the QP's solution, so that the QP solved is the exact one.
-/// Keeping the correction of the 10th system to the QP's end (as before)
-/// solved the corrected QP instead, and ALADIN then stopped by its rule
-/// 1–2 % above the optimum, or drifted away from it round after round
-/// (paper `dmpc-24h` at 9000 s: the flow residual 1464 → 4456 over 27
-/// rounds). The price: a correction that comes and goes from one system
-/// to the next can keep the interior point from settling until
-/// [`MAX_SWEEPS`] (17 of the 136 QPs of `line-100`).
-struct Convexity(Vec<NodeConvexity>);
-
-/// One building's correction.
-#[derive(Debug, Clone, Default)]
-struct NodeConvexity {
-    /// Its C, computed once per QP when first needed.
-    correction: Option<DMatrix<f64>>,
-    corrected: bool,
-    shift: f64,
-}
-
-impl Convexity {
-    fn new(buildings: usize) -> Self {
-        Convexity(vec![NodeConvexity::default(); buildings])
-    }
-
-    /// No correction (the C stay computed).
-    fn reset(&mut self) {
-        for c in &mut self.0 {
-            c.corrected = false;
-            c.shift = 0.0;
-        }
-    }
-
-    /// Buildings whose pivot is changed.
-    fn regularized(&self) -> usize {
-        self.0
-            .iter()
-            .filter(|c| {
-                c.shift > 0.0
-                    || (c.corrected && c.correction.as_ref().is_some_and(|m| m.amax() > 0.0))
-            })
-            .count()
-    }
-}
-
-/// C with W + C = V Λ' Vᵀ for W = V Λ Vᵀ, every negative eigenvalue λ
-/// replaced by [`CURVATURE_KEPT`] |λ| (zero if W has no negative
-/// eigenvalue).
-fn curvature_correction(w: &DMatrix<f64>) -> DMatrix<f64> {
-    let k = w.nrows();
-    let eigen = nalgebra::SymmetricEigen::new((w + w.transpose()) * 0.5);
-    let mut c = DMatrix::zeros(k, k);
-    for (i, value) in eigen.eigenvalues.iter().enumerate() {
-        if *value < 0.0 {
-            let v = eigen.eigenvectors.column(i);
-            c += (v * v.transpose()) * (-(1.0 + CURVATURE_KEPT) * value);
-        }
-    }
-    c
-}
-
 /// The largest α ≤ 1 with v + α dv ≥ (1 − TAU_BOUNDARY) v.
 fn boundary(v: &DVector<f64>, dv: &DVector<f64>) -> f64 {
     v.iter()
@@ -262,7 +177,7 @@ impl CoupledQp<'_> {
             let ratios: Vec<DVector<f64>> =
                 z.iter().zip(&t).map(|(z, t)| z.component_div(t)).collect();
             convexity.reset();
-            let nodes = self.factor(&rows, &ratios, &mut convexity)?;
+            let pivots = self.factor(&rows, &ratios, &mut convexity)?;
             sweeps += 1;
             let r_u: Vec<DVector<f64>> = (0..n)
                 .map(|b| {
@@ -271,7 +186,7 @@ impl CoupledQp<'_> {
                     -&self.sens[b].g - g.tr_mul(&inner)
                 })
                 .collect();
-            let swept = self.solve_with(&nodes, r_u);
+            let swept = self.solve_with(&rows, &pivots, r_u);
             // The inequalities' steps and the common step length.
             let mut steps = Vec::with_capacity(n);
             let mut alpha: f64 = 1.0;
@@ -345,7 +260,7 @@ impl CoupledQp<'_> {
         rows: &[NodeRows],
         ratios: &[DVector<f64>],
         convexity: &mut Convexity,
-    ) -> Option<Vec<NodeFactor>> {
+    ) -> Option<Vec<Pivot>> {
         let n = self.sens.len();
         let order = self.elimination;
         let mut take = |b: usize| (b, std::mem::take(&mut convexity.0[b]));
@@ -355,7 +270,7 @@ impl CoupledQp<'_> {
             .map(|branch| branch.iter().map(|&b| take(b)).collect())
             .collect();
         let root_job = take(order.root);
-        type Done = (usize, NodeFactor, Option<DMatrix<f64>>, NodeConvexity);
+        type Done = (usize, Pivot, Option<DMatrix<f64>>, NodeConvexity);
         let branches: Vec<Option<Vec<Done>>> =
             parallel(&mut jobs, self.sweep_threads(), |_, job| {
                 let mut outer: Vec<Option<DMatrix<f64>>> = vec![None; n];
@@ -368,7 +283,7 @@ impl CoupledQp<'_> {
                 }
                 Some(done)
             });
-        let mut nodes: Vec<Option<NodeFactor>> = (0..n).map(|_| None).collect();
+        let mut nodes: Vec<Option<Pivot>> = (0..n).map(|_| None).collect();
         let mut outer: Vec<Option<DMatrix<f64>>> = vec![None; n];
         for done in branches {
             for (b, node, block, conv) in done? {
@@ -408,8 +323,9 @@ impl CoupledQp<'_> {
     }
 
     /// One building's pivot for its block `a`, its outer neighbours' edge
-    /// blocks in `outer`: the pivot and its edge's block for its inner
-    /// neighbour (none at the center).
+    /// blocks in `outer`, made convex by its own correction `conv`
+    /// ([`NodeConvexity::pivot`]): the pivot and its edge's block for its
+    /// inner neighbour (none at the center).
     fn factor_node(
         &self,
         b: usize,
@@ -417,9 +333,7 @@ impl CoupledQp<'_> {
         mut a: DMatrix<f64>,
         outer: &[Option<DMatrix<f64>>],
         conv: &mut NodeConvexity,
-    ) -> Option<(NodeFactor, Option<DMatrix<f64>>)> {
-        let s = &self.sens[b];
-        let k = a.nrows();
+    ) -> Option<(Pivot, Option<DMatrix<f64>>)> {
         for &(c, e) in &self.elimination.down[b] {
             if let Some(block) = outer[c].as_ref() {
                 let (_, f) = self.coefficient(b, e);
@@ -427,44 +341,9 @@ impl CoupledQp<'_> {
             }
         }
         let a = (&a + a.transpose()) * 0.5;
-        // The building's own inertia correction.
-        let scale = (0..k).map(|i| a[(i, i)].abs()).fold(1.0, f64::max);
-        let mut pivot = None;
-        for _ in 0..17 {
-            let mut trial = a.clone();
-            if conv.corrected {
-                if let Some(c) = &conv.correction {
-                    trial += c;
-                }
-            }
-            if conv.shift > 0.0 {
-                trial += DMatrix::identity(k, k) * conv.shift;
-            }
-            if let Ok(p) = Pivot::new(&trial, &rows.rows) {
-                pivot = Some(p);
-                break;
-            }
-            if !conv.corrected {
-                conv.corrected = true;
-                if conv.correction.is_none() {
-                    conv.correction = Some(curvature_correction(&s.w));
-                }
-                continue;
-            }
-            conv.shift = if conv.shift == 0.0 {
-                1e-6 * scale
-            } else {
-                conv.shift * 10.0
-            };
-        }
-        let pivot = pivot?;
+        let pivot = conv.pivot(a, &self.sens[b].w, &rows.rows)?;
         let block = self.elimination.up[b].map(|_| pivot.rows_block(rows.edge.clone()));
-        let node = NodeFactor {
-            pivot,
-            r_l: rows.r_l.clone(),
-            edge: rows.edge.clone(),
-        };
-        Some((node, block))
+        Some((pivot, block))
     }
 
     /// Building b's rows in its pivot: its mass balances, then the rows of
@@ -497,27 +376,26 @@ impl CoupledQp<'_> {
         }
     }
 
-    /// Solves a factorized Newton system for the buildings' input
-    /// right-hand sides `r_u`: the elimination sweep of vectors from the
+    /// Solves a factorized Newton system (the buildings' `pivots` over
+    /// their `rows`) for their input right-hand sides `r_u`: the elimination sweep of vectors from the
     /// leaves to the center (a building sends its inner neighbour its
     /// edge's part of its forward solution), and the substitution back (a
     /// building sends its outer neighbours the change of its coupled
     /// quantities); the branches in parallel.
-    fn solve_with(&self, nodes: &[NodeFactor], mut r_u: Vec<DVector<f64>>) -> Swept {
-        let n = nodes.len();
+    fn solve_with(&self, rows: &[NodeRows], pivots: &[Pivot], mut r_u: Vec<DVector<f64>>) -> Swept {
+        let n = pivots.len();
         let order = self.elimination;
         type Forward = (DVector<f64>, DVector<f64>);
         // The forward solution of building b from its outer neighbours'.
         let forward_of = |b: usize, mut r: DVector<f64>, forward: &[Option<Forward>]| {
-            let node = &nodes[b];
             for &(c, e) in &order.down[b] {
                 if let Some((_, l)) = forward[c].as_ref() {
                     let (sign, f) = self.coefficient(b, e);
-                    let edge = &nodes[c].edge;
+                    let edge = &rows[c].edge;
                     r -= f.transpose() * l.rows(edge.start, edge.len()) * sign;
                 }
             }
-            node.pivot.solve_vector(&r, &node.r_l)
+            pivots[b].solve_vector(&r, &rows[b].r_l)
         };
         let mut jobs: Vec<Vec<(usize, DVector<f64>)>> = order
             .branches
@@ -564,7 +442,7 @@ impl CoupledQp<'_> {
             let mut du: Vec<Option<DVector<f64>>> = vec![None; n];
             let mut done = Vec::with_capacity(job.len());
             for (b, own) in std::mem::take(job) {
-                let node = &nodes[b];
+                let edge = &rows[b].edge;
                 let own = own.unwrap_or_else(|| (DVector::zeros(0), DVector::zeros(0)));
                 let (u, l) = match order.up[b] {
                     Some((p, e)) => {
@@ -577,11 +455,11 @@ impl CoupledQp<'_> {
                         // The inner neighbour's change of its coupled
                         // quantities.
                         let q = f * du_p * sign;
-                        node.pivot.substitute(own, node.edge.clone(), &q)
+                        pivots[b].substitute(own, edge.clone(), &q)
                     }
                     None => own,
                 };
-                let lambda = l.rows(node.edge.start, node.edge.len()).into_owned();
+                let lambda = l.rows(edge.start, edge.len()).into_owned();
                 du[b] = Some(u.clone());
                 done.push((b, u, lambda));
             }

@@ -1,0 +1,127 @@
+//! A building's own inertia correction of its pivot in the coupled QP.
+
+use nalgebra::DMatrix;
+
+use crate::nmpc::{Pivot, PivotRows};
+
+/// A negative eigenvalue λ of a building's W whose pivot must be made
+/// convex becomes this × |λ| ([`Convexity`]): positive, so the pivot is
+/// convex, and small, so the step still goes far along the direction of
+/// negative curvature (mirroring it, 1, gave a step a tenth as long).
+/// Measured on the paper's `dmpc-24h` under ALADIN, with the sweep then
+/// rooted at the producer: 1 → 91.7 % of the steps within 1 % of CMPC,
+/// 0.1 → 94.8 %, 0.01 → 96.9 % (but `line-30`'s worst discomfort 7 % above
+/// CMPC's).
+const CURVATURE_KEPT: f64 = 0.1;
+
+/// How the buildings' pivots were made convex: first the negative
+/// curvature of a building's W made small and positive (W + C has W's
+/// eigenvectors, and its positive eigenvalues: the directions of positive
+/// curvature keep their Newton step), then, if that is not enough, a shift
+/// δ I. The correction is chosen afresh in every Newton system: a
+/// building's barrier terms Gᵀ (z/t) G grow on the inequalities the QP
+/// makes active, and often give its pivot the right inertia by themselves
+/// near the QP's solution, so that the QP solved is the exact one.
+/// Keeping the correction of the 10th system to the QP's end (as before)
+/// solved the corrected QP instead, and ALADIN then stopped by its rule
+/// 1–2 % above the optimum, or drifted away from it round after round
+/// (paper `dmpc-24h` at 9000 s: the flow residual 1464 → 4456 over 27
+/// rounds). The price: a correction that comes and goes from one system
+/// to the next can keep the interior point from settling until
+/// [`MAX_SWEEPS`] (18 of the 133 QPs of `line-100`).
+pub(super) struct Convexity(pub(super) Vec<NodeConvexity>);
+
+/// One building's correction.
+#[derive(Debug, Clone, Default)]
+pub(super) struct NodeConvexity {
+    /// Its C, computed once per QP when first needed.
+    correction: Option<DMatrix<f64>>,
+    corrected: bool,
+    shift: f64,
+}
+
+impl Convexity {
+    pub(super) fn new(buildings: usize) -> Self {
+        Convexity(vec![NodeConvexity::default(); buildings])
+    }
+
+    /// No correction (the C stay computed).
+    pub(super) fn reset(&mut self) {
+        for c in &mut self.0 {
+            c.corrected = false;
+            c.shift = 0.0;
+        }
+    }
+
+    /// Buildings whose pivot is changed.
+    pub(super) fn regularized(&self) -> usize {
+        self.0
+            .iter()
+            .filter(|c| {
+                c.shift > 0.0
+                    || (c.corrected && c.correction.as_ref().is_some_and(|m| m.amax() > 0.0))
+            })
+            .count()
+    }
+}
+
+/// C with W + C = V Λ' Vᵀ for W = V Λ Vᵀ, every negative eigenvalue λ
+/// replaced by [`CURVATURE_KEPT`] |λ| (zero if W has no negative
+/// eigenvalue).
+fn curvature_correction(w: &DMatrix<f64>) -> DMatrix<f64> {
+    let k = w.nrows();
+    let eigen = nalgebra::SymmetricEigen::new((w + w.transpose()) * 0.5);
+    let mut c = DMatrix::zeros(k, k);
+    for (i, value) in eigen.eigenvalues.iter().enumerate() {
+        if *value < 0.0 {
+            let v = eigen.eigenvectors.column(i);
+            c += (v * v.transpose()) * (-(1.0 + CURVATURE_KEPT) * value);
+        }
+    }
+    c
+}
+
+impl NodeConvexity {
+    /// The building's pivot for its block `a` (its W `w`, its `rows`),
+    /// made convex by its own correction: the curvature correction, then a
+    /// shift raised tenfold until the pivot has the inertia of a convex
+    /// problem. None if 17 trials do not make it so.
+    pub(super) fn pivot(
+        &mut self,
+        a: DMatrix<f64>,
+        w: &DMatrix<f64>,
+        rows: &PivotRows,
+    ) -> Option<Pivot> {
+        let k = a.nrows();
+        let scale = (0..k).map(|i| a[(i, i)].abs()).fold(1.0, f64::max);
+        let mut pivot = None;
+        for _ in 0..17 {
+            let mut trial = a.clone();
+            if self.corrected {
+                if let Some(c) = &self.correction {
+                    trial += c;
+                }
+            }
+            if self.shift > 0.0 {
+                trial += DMatrix::identity(k, k) * self.shift;
+            }
+            if let Ok(p) = Pivot::new(&trial, rows) {
+                pivot = Some(p);
+                break;
+            }
+            if !self.corrected {
+                self.corrected = true;
+                if self.correction.is_none() {
+                    self.correction = Some(curvature_correction(w));
+                }
+                continue;
+            }
+            self.shift = if self.shift == 0.0 {
+                1e-6 * scale
+            } else {
+                self.shift * 10.0
+            };
+        }
+        pivot
+    }
+}
