@@ -1,6 +1,7 @@
 #!/usr/bin/env bash
-# The whole test suite: builds the workspace, runs the Rust tests, packs the
-# plant FMU and runs the Python (fmpy) tests against it.
+# The whole test suite: builds the workspace, runs the Rust tests, builds the
+# API documentation, packs the plant FMU and runs the Python (fmpy) tests
+# against it.
 # Self-sufficient: creates .venv with the Python test dependencies if needed.
 set -euo pipefail
 cd "$(dirname "$0")"
@@ -16,6 +17,9 @@ fi
 
 cargo build --release --workspace
 cargo test --release --workspace
+# The API documentation builds without a warning (a unit in brackets, [K],
+# reads as a broken link unless escaped).
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --workspace --quiet
 
 FMU=target/fmu/dhn_plant.fmu
 target/release/dhn fmu --out "$FMU"

@@ -30,7 +30,7 @@ pub struct DecMpcTuning {
     pub loss_weight: f64,
     /// Flow weight R_U [s²/kg²].
     pub flow_weight: f64,
-    /// Horizon K [steps].
+    /// Horizon K \[steps\].
     pub horizon_steps: usize,
     /// Discretization of the prediction model.
     pub discretization: Discretization,
@@ -75,15 +75,15 @@ pub struct BuildingInstance {
     pub water: Water,
     /// The building (its pipes and thermal data).
     pub building: Building,
-    /// Sampling time T_s [s].
+    /// Sampling time T_s \[s\].
     pub sample_time_s: f64,
-    /// Measured T_S1, T_S2, T_b, T_S3 at t_0 [K].
+    /// Measured T_S1, T_S2, T_b, T_S3 at t_0 \[K\].
     pub measured_k: [f64; 4],
-    /// Measured supply node temperature T_F, held over the horizon [K].
+    /// Measured supply node temperature T_F, held over the horizon \[K\].
     pub supply_temp_k: f64,
-    /// T_amb(t_0 + k T_s), k = 0..=K [K].
+    /// T_amb(t_0 + k T_s), k = 0..=K \[K\].
     pub ambient_k: Vec<f64>,
-    /// T_set(t_0 + k T_s), k = 1..=K [K].
+    /// T_set(t_0 + k T_s), k = 1..=K \[K\].
     pub setpoint_k: Vec<f64>,
     /// Tuning.
     pub tuning: DecMpcTuning,
@@ -276,7 +276,7 @@ pub fn termination_code(t: &Termination) -> f64 {
     t.code()
 }
 
-/// The longest horizon a tuning may ask for [steps]: 96 steps are a day at
+/// The longest horizon a tuning may ask for \[steps\]: 96 steps are a day at
 /// the paper's 15 minutes, 200 are two days. The condensed QP is dense in
 /// its K · (states + inputs) variables, so its memory grows with K²: at
 /// 200 steps a DMPC building problem needs about 0.2 GB, at 10 000 it would

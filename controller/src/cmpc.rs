@@ -349,7 +349,7 @@ impl CentralizedProblem {
 pub struct CmpcInstance {
     /// The network.
     pub network: Network,
-    /// Sampling time T_s [s].
+    /// Sampling time T_s \[s\].
     pub sample_time_s: f64,
     /// The tuning (its ADMM part unused).
     pub tuning: DmpcTuning,
@@ -406,7 +406,7 @@ pub struct Cmpc {
 }
 
 impl Cmpc {
-    /// A CMPC for `network` sampled every `sample_time_s` [s], with the
+    /// A CMPC for `network` sampled every `sample_time_s` \[s\], with the
     /// same arguments as [`crate::Dmpc::new`] (the ADMM settings unused).
     pub fn new(
         network: Network,

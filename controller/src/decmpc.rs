@@ -27,8 +27,8 @@ pub struct DecMpc {
 
 impl DecMpc {
     /// A DecMPC for `network` sampled every `sample_time_s`, knowing the
-    /// ambient temperature and every building's set-point exactly [K];
-    /// `producer_set` = (supply temperature [K], flow [kg/s]) handed to the
+    /// ambient temperature and every building's set-point exactly \[K\];
+    /// `producer_set` = (supply temperature \[K\], flow [kg/s]) handed to the
     /// plant unchanged.
     pub fn new(
         network: Network,

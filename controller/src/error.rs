@@ -97,12 +97,12 @@ impl ControllerError {
     }
 }
 
-/// The most memory a controller's problem may need [bytes]: a horizon or a
+/// The most memory a controller's problem may need \[bytes\]: a horizon or a
 /// network beyond it is refused when the controller is built, before
 /// anything is allocated.
 pub const MAX_PROBLEM_BYTES: f64 = 2.0 * 1024.0 * 1024.0 * 1024.0;
 
-/// The estimated peak memory [bytes] of solving one horizon NLP of `steps`
+/// The estimated peak memory \[bytes\] of solving one horizon NLP of `steps`
 /// steps whose model has `blocks` blocks of (states, inputs): the condensed
 /// SQP's dense matrices for one block (H, T, H T over K (n_x + n_u)
 /// variables, the reduced matrices over K n_u inputs), the interior-point

@@ -35,13 +35,13 @@ pub use profile::{Profile, ProfileError};
 /// What the controller measures at t_k (every temperature, SPEC §3).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Measurement {
-    /// t_k [s].
+    /// t_k \[s\].
     pub time_s: f64,
-    /// Every plant temperature in [`models::StateLayout`] order [K]: per
+    /// Every plant temperature in [`models::StateLayout`] order \[K\]: per
     /// building F, S1, S2, b, S3, R; then every leaf's bypass; then the
     /// producer's supply temperature lag.
     pub temps_k: Vec<f64>,
-    /// Supply temperature delivered by the producer [K].
+    /// Supply temperature delivered by the producer \[K\].
     pub supply_temp_k: f64,
     /// Producer flow [kg/s].
     pub producer_flow_kg_s: f64,
@@ -55,7 +55,7 @@ pub struct Measurement {
 /// The moves applied over [t_k, t_k+1).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Decision {
-    /// Requested supply temperature [K] (used in setpoint mode).
+    /// Requested supply temperature \[K\] (used in setpoint mode).
     pub supply_temp_set_k: f64,
     /// Requested producer flow [kg/s] (used in setpoint mode).
     pub producer_flow_set_kg_s: f64,

@@ -5,7 +5,7 @@ use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, 
 /// Applies scheduled set-points regardless of the measurement.
 #[derive(Debug, Clone, PartialEq)]
 pub struct OpenLoop {
-    /// Requested supply temperature [K].
+    /// Requested supply temperature \[K\].
     pub supply_temp_k: Profile,
     /// Requested producer flow [kg/s].
     pub producer_flow_kg_s: Profile,

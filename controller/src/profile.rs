@@ -20,13 +20,13 @@ pub enum Profile {
         base: f64,
         /// Peak rise above the base.
         amplitude: f64,
-        /// Time from one zero crossing to the next [s].
+        /// Time from one zero crossing to the next \[s\].
         half_period_s: f64,
     },
     /// Piecewise constant: each point's value holds from its time to the
     /// next point's; before the first point the first value holds.
     Schedule {
-        /// (time [s], value) pairs in strictly increasing time.
+        /// (time \[s\], value) pairs in strictly increasing time.
         points: Vec<(f64, f64)>,
     },
 }

@@ -103,11 +103,11 @@ enum Command {
     Simulate {
         /// The FMU file.
         fmu: PathBuf,
-        /// Stop time [s]; must be t_0 plus a whole number of steps (no
+        /// Stop time \[s\]; must be t_0 plus a whole number of steps (no
         /// partial last step is taken: anything else is an error).
         #[arg(long, allow_negative_numbers = true)]
         stop_time: f64,
-        /// Communication step H [s], above the time resolution at the stop
+        /// Communication step H \[s\], above the time resolution at the stop
         /// time.
         #[arg(long, allow_negative_numbers = true)]
         step: f64,

@@ -60,7 +60,7 @@ pub struct SolveReport {
     pub flows_kg_s: Vec<f64>,
     /// The whole plan z = [x_1..x_K, u_0..u_{K−1}].
     pub plan: Vec<f64>,
-    /// Wall-clock time of the solve [s].
+    /// Wall-clock time of the solve \[s\].
     pub solve_time_s: f64,
 }
 

@@ -166,7 +166,7 @@ pub enum BinaryError {
 /// segments lie inside the file.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct SharedObject {
-    /// The file's length [bytes].
+    /// The file's length \[bytes\].
     pub len: u64,
     /// Its loadable segments.
     pub load_segments: usize,

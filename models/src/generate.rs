@@ -2,7 +2,7 @@
 //! buildings built from a template network (paper-3), and full trees
 //! ([`tree`]) of the same buildings.
 //!
-//! [`line`] keeps the numbers in one place, the template: every building is
+//! [`line()`] keeps the numbers in one place, the template: every building is
 //! a copy of the template's first building (its pipes F, S1, S2, S3, R, its
 //! thermal mass and its valve limit), the water and the bypass at the end of
 //! the line are the template's, and so is the producer but for its flows.
@@ -25,7 +25,7 @@ use crate::network::{Building, Network};
 /// Producer flow limit per building of a generated line [kg/s] (SPEC §6.1).
 pub const PRODUCER_FLOW_PER_BUILDING_KG_S: f64 = 5.0;
 
-/// The largest line [`line`] generates: 200 buildings, whose producer limit
+/// The largest line [`line()`] generates: 200 buildings, whose producer limit
 /// of 5 kg/s each (1000 kg/s) is the most [`ParamKind::ProducerMaxFlow`]
 /// finds plausible. That is twice the largest network the controllers and
 /// the co-simulation have been run at (N = 100; the plant then has
@@ -72,12 +72,12 @@ pub fn line(template: &Network, buildings: usize) -> Result<Network, ModelError>
 /// level has `branching` children: (B^D − 1) / (B − 1) buildings (depth 4,
 /// branching 3: 40). Buildings are listed and named in pre-order (A is the
 /// root, B its first child, …), every one a copy of the template's first
-/// building with its `parent` named; the producer scales as for [`line`]
+/// building with its `parent` named; the producer scales as for [`line()`]
 /// (5 kg/s per building). Depth 1 is a lone building, branching 1 a line
 /// with explicit parents.
 ///
 /// Errors: `depth` or `branching` 0, more than [`MAX_LINE_BUILDINGS`]
-/// buildings, and whatever [`line`] refuses of the template.
+/// buildings, and whatever [`line()`] refuses of the template.
 pub fn tree(template: &Network, depth: usize, branching: usize) -> Result<Network, ModelError> {
     if depth == 0 {
         return Err(ModelError::invalid("depth", "0", "at least 1 level"));

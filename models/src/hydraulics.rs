@@ -5,7 +5,7 @@ use crate::network::{Building, Network, Pipe, ReactiveProducer, Water};
 use crate::topology::Topology;
 
 /// Pressure drop of a pipe at mass flow ṁ (Darcy–Weisbach):
-/// Δp = f · 8 L / (ρ π² D⁵) · ṁ² [Pa].
+/// Δp = f · 8 L / (ρ π² D⁵) · ṁ² \[Pa\].
 pub fn pressure_drop_pa(water: &Water, pipe: &Pipe, mass_flow_kg_s: f64) -> f64 {
     let pi2 = std::f64::consts::PI * std::f64::consts::PI;
     water.friction_factor * 8.0 * pipe.length_m

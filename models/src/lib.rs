@@ -14,7 +14,7 @@
 //!   temperature, one table for the network, the FMU and the scenarios.
 //! * [`Stepper`] — exact advance over a step with inputs held, for any step
 //!   size (the system is stiff).
-//! * [`file`] — reading an input file with bounds (regular files only, a
+//! * [`file`](mod@file) — reading an input file with bounds (regular files only, a
 //!   size cap): the network file's reader, which `dhn` reuses for its other
 //!   inputs; [`number`] — numbers in messages in their shortest form.
 //! * [`generate`] — generated networks (SPEC §6.1): `line-N` from a

@@ -114,19 +114,19 @@ impl fmt::Display for Range {
     }
 }
 
-/// The temperatures of water in the plant [K]: the producer's supply
+/// The temperatures of water in the plant \[K\]: the producer's supply
 /// limits, T_nom and T_ret^set, the supply set-point input and the
 /// initial temperatures (−100 … 200 °C).
 pub const PLANT_TEMP_K: Range =
     Range::closed(celsius_to_kelvin(-100.0), celsius_to_kelvin(200.0), "K");
-/// The ambient temperature T_amb [K] (−90 … 60 °C, beyond the records
+/// The ambient temperature T_amb \[K\] (−90 … 60 °C, beyond the records
 /// measured on Earth).
 pub const AMBIENT_TEMP_K: Range =
     Range::closed(celsius_to_kelvin(-90.0), celsius_to_kelvin(60.0), "K");
-/// Indoor set-points of a scenario [K] (0 … 50 °C).
+/// Indoor set-points of a scenario \[K\] (0 … 50 °C).
 pub const SETPOINT_TEMP_K: Range =
     Range::closed(celsius_to_kelvin(0.0), celsius_to_kelvin(50.0), "K");
-/// The plant's states after a step [K]: wider than any input's range (see
+/// The plant's states after a step \[K\]: wider than any input's range (see
 /// the module); outside, the step failed numerically.
 pub const STATE_TEMP_K: Range = Range::closed(100.0, 600.0, "K");
 /// Flows asked of the plant (producer and valve set-points) [kg/s].
@@ -135,19 +135,19 @@ pub const FLOW_KG_S: Range = Range::closed(0.0, 1000.0, "kg/s");
 /// The kinds of network parameter, each with its plausible range.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum ParamKind {
-    /// A pipe's length L [m].
+    /// A pipe's length L \[m\].
     PipeLength,
-    /// A pipe's inner diameter D [m].
+    /// A pipe's inner diameter D \[m\].
     PipeDiameter,
     /// A pipe's heat-transfer coefficient h [W/(m² K)].
     PipeHeatTransfer,
     /// A building's heat capacity C_b [J/K].
     HeatCapacity,
-    /// A building's envelope area A_b [m²].
+    /// A building's envelope area A_b \[m²\].
     EnvelopeArea,
     /// A building's envelope coefficient h_b [W/(m² K)].
     EnvelopeCoefficient,
-    /// The differential pressure Δp_max over a service line [Pa].
+    /// The differential pressure Δp_max over a service line \[Pa\].
     DifferentialPressure,
     /// Water density ρ [kg/m³].
     Density,
@@ -161,11 +161,11 @@ pub enum ParamKind {
     NominalFlow,
     /// A gain of the reactive producer (K_T, K_m) [-].
     ReactiveGain,
-    /// The reactive producer's time constant τ_HP [s].
+    /// The reactive producer's time constant τ_HP \[s\].
     TimeConstant,
-    /// A water temperature: supply limits, T_nom, T_ret^set [K].
+    /// A water temperature: supply limits, T_nom, T_ret^set \[K\].
     Temperature,
-    /// The initial value of a state [K].
+    /// The initial value of a state \[K\].
     InitialTemperature,
 }
 

@@ -76,9 +76,9 @@ pub struct Producer {
     pub mode: ProducerMode,
     /// Maximum producer flow ṁ_HP^max [kg/s].
     pub max_flow_kg_s: f64,
-    /// Lowest supply temperature [K].
+    /// Lowest supply temperature \[K\].
     pub min_supply_temp_k: f64,
-    /// Highest supply temperature [K].
+    /// Highest supply temperature \[K\].
     pub max_supply_temp_k: f64,
     /// Gains of the reactive mode.
     pub reactive: ReactiveProducer,
@@ -88,13 +88,13 @@ pub struct Producer {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ReactiveProducer {
-    /// Nominal supply temperature T_nom [K].
+    /// Nominal supply temperature T_nom \[K\].
     pub nominal_supply_temp_k: f64,
-    /// Return temperature set-point T_ret^set [K].
+    /// Return temperature set-point T_ret^set \[K\].
     pub return_temp_setpoint_k: f64,
     /// Proportional gain K_T from return temperature error to supply command [-].
     pub temp_gain: f64,
-    /// Time constant τ_HP of the supply temperature lag [s].
+    /// Time constant τ_HP of the supply temperature lag \[s\].
     pub time_constant_s: f64,
     /// Nominal producer flow ṁ_nom [kg/s].
     pub nominal_flow_kg_s: f64,
@@ -108,9 +108,9 @@ pub struct ReactiveProducer {
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct Pipe {
-    /// Length L [m].
+    /// Length L \[m\].
     pub length_m: f64,
-    /// Inner diameter D [m].
+    /// Inner diameter D \[m\].
     pub diameter_m: f64,
     /// Heat-transfer coefficient h to the surroundings (for S2: to the
     /// building) [W/(m² K)].
@@ -118,12 +118,12 @@ pub struct Pipe {
 }
 
 impl Pipe {
-    /// Water volume V = π D² L / 4 [m³].
+    /// Water volume V = π D² L / 4 \[m³\].
     pub fn volume_m3(&self) -> f64 {
         std::f64::consts::PI * self.diameter_m * self.diameter_m * self.length_m / 4.0
     }
 
-    /// Heat-exchanging surface A = π D L [m²].
+    /// Heat-exchanging surface A = π D L \[m²\].
     pub fn surface_m2(&self) -> f64 {
         std::f64::consts::PI * self.diameter_m * self.length_m
     }
@@ -165,12 +165,12 @@ pub struct Building {
     pub pipes: BuildingPipes,
     /// Heat capacity C_b of the building [J/K].
     pub heat_capacity_j_k: f64,
-    /// Envelope area A_b [m²].
+    /// Envelope area A_b \[m²\].
     pub envelope_area_m2: f64,
     /// Envelope heat-transfer coefficient h_b [W/(m² K)].
     pub envelope_coefficient_w_m2_k: f64,
     /// Maximum differential pressure Δp_max available over the service
-    /// line [Pa] (limits ṁ_U through S2, SPEC §1.2).
+    /// line \[Pa\] (limits ṁ_U through S2, SPEC §1.2).
     pub max_differential_pressure_pa: f64,
     /// The building whose supply node feeds this one's F segment (SPEC
     /// §6.4); absent for the root. A network in which no building names a

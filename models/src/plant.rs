@@ -10,9 +10,9 @@ use crate::topology::Topology;
 /// What the plant receives from outside, held over a step.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Inputs {
-    /// Ambient temperature T_amb [K].
+    /// Ambient temperature T_amb \[K\].
     pub ambient_temp_k: f64,
-    /// Requested supply temperature T_HP^set [K] (setpoint mode).
+    /// Requested supply temperature T_HP^set \[K\] (setpoint mode).
     pub supply_temp_set_k: f64,
     /// Requested producer flow ṁ_HP^set [kg/s] (setpoint mode).
     pub producer_flow_set_kg_s: f64,
@@ -94,7 +94,7 @@ pub struct BuildingCoefficients {
     pub ret: Volume,
 }
 
-/// The six temperatures of a building [K].
+/// The six temperatures of a building \[K\].
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SegmentTemps {
     /// Supply main segment F.
@@ -222,15 +222,15 @@ impl BuildingCoefficients {
 pub struct Quantities {
     /// All flows after allocation.
     pub flows: Flows,
-    /// Supply temperature T_HP actually delivered [K].
+    /// Supply temperature T_HP actually delivered \[K\].
     pub supply_temp_k: f64,
-    /// Return temperature at the producer, T_R,1 [K].
+    /// Return temperature at the producer, T_R,1 \[K\].
     pub return_temp_k: f64,
-    /// Heat fed by the producer, Q_HP = ṁ_HP c_p T_HP − ṁ_R,1 c_p T_R,1 [W].
+    /// Heat fed by the producer, Q_HP = ṁ_HP c_p T_HP − ṁ_R,1 c_p T_R,1 \[W\].
     pub producer_heat_w: f64,
-    /// Heat to each building, Q_b,i = G_S2 (T_S2,i − T_b,i) [W].
+    /// Heat to each building, Q_b,i = G_S2 (T_S2,i − T_b,i) \[W\].
     pub building_heat_w: Vec<f64>,
-    /// Heat lost by all pipes to the ambient, Σ h A (T − T_amb) [W].
+    /// Heat lost by all pipes to the ambient, Σ h A (T − T_amb) \[W\].
     pub loss_w: f64,
 }
 
@@ -382,7 +382,7 @@ impl Plant {
         }
     }
 
-    /// Supply temperature delivered by the producer [K].
+    /// Supply temperature delivered by the producer \[K\].
     pub fn supply_temp_k(&self, x: &[f64], inputs: &Inputs) -> f64 {
         let p = &self.network.producer;
         match self.mode {
@@ -524,7 +524,7 @@ impl Plant {
         }
     }
 
-    /// Heat stored in the water of every pipe, Σ ρ c_p V T [J] (the energy
+    /// Heat stored in the water of every pipe, Σ ρ c_p V T \[J\] (the energy
     /// balance's store: buildings and the producer lag excluded).
     pub fn stored_heat_j(&self, x: &[f64]) -> f64 {
         let l = self.layout;

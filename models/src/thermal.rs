@@ -24,7 +24,7 @@ pub struct Volume {
 pub struct Inflow {
     /// Mass flow [kg/s].
     pub mass_flow_kg_s: f64,
-    /// Its temperature [K].
+    /// Its temperature \[K\].
     pub temp_k: f64,
 }
 
@@ -55,7 +55,7 @@ impl Volume {
             / self.heat_capacity_j_k
     }
 
-    /// Heat given to the surroundings, G (T − T_env) [W].
+    /// Heat given to the surroundings, G (T − T_env) \[W\].
     pub fn exchange_w(&self, temp_k: f64, env_k: f64) -> f64 {
         self.conductance_w_k * (temp_k - env_k)
     }

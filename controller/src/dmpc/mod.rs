@@ -168,9 +168,9 @@ pub struct Dmpc {
 }
 
 impl Dmpc {
-    /// A DMPC for `network` sampled every `sample_time_s` [s], knowing the
-    /// ambient temperature and every building's set-point exactly [K];
-    /// `initial_producer` = (T_HP [K], ṁ_HP [kg/s]) the producer was set to
+    /// A DMPC for `network` sampled every `sample_time_s` \[s\], knowing the
+    /// ambient temperature and every building's set-point exactly \[K\];
+    /// `initial_producer` = (T_HP \[K\], ṁ_HP [kg/s]) the producer was set to
     /// before t = 0 (the rate limits' first reference).
     pub fn new(
         network: Network,

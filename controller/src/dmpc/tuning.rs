@@ -50,7 +50,7 @@ impl Default for DmpcWeights {
 pub struct RateLimits {
     /// Whether the limits are imposed.
     pub enabled: bool,
-    /// Largest supply temperature change per step [K].
+    /// Largest supply temperature change per step \[K\].
     pub supply_temp_k: f64,
     /// Largest producer flow change per step [kg/s].
     pub flow_kg_s: f64,
@@ -116,7 +116,7 @@ pub enum Stopping {
     /// Per class with p coupled entries: ‖r‖₂ ≤ √p ε_abs + ε_rel max(‖x_u‖₂,
     /// ‖x_d‖₂) and s = δ ‖Δ downstream copies‖₂ ≤ √p ε_dual + ε_dual,rel ‖λ‖₂.
     PrimalDual {
-        /// ε_abs of temperatures [K].
+        /// ε_abs of temperatures \[K\].
         abs_temp_k: f64,
         /// ε_abs of flows [kg/s].
         abs_flow_kg_s: f64,
@@ -131,7 +131,7 @@ pub enum Stopping {
     },
     /// The paper's: Σ over edges of ‖r‖₂ below a bound per class.
     PrimalSum {
-        /// Bound on the temperature residuals [K].
+        /// Bound on the temperature residuals \[K\].
         temp_k: f64,
         /// Bound on the flow residuals [kg/s].
         flow_kg_s: f64,
@@ -292,7 +292,7 @@ fn above_one(field: &str, v: f64, inclusive: bool) -> Result<(), ControllerError
     }
 }
 
-/// Tuning of DMPC (and of CMPC, which ignores [`DmpcTuning::admm`]).
+/// Tuning of DMPC (and of CMPC, which ignores [`DmpcTuning::coordination`]).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct DmpcTuning {
@@ -300,7 +300,7 @@ pub struct DmpcTuning {
     pub weights: DmpcWeights,
     /// Producer rate limits.
     pub rate_limits: RateLimits,
-    /// Horizon K [steps].
+    /// Horizon K \[steps\].
     pub horizon_steps: usize,
     /// Discretization of the prediction models.
     pub discretization: Discretization,

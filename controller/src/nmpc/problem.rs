@@ -100,7 +100,7 @@ pub struct LinearRow {
 pub struct Horizon {
     /// Number of steps K.
     pub steps: usize,
-    /// Sampling time T_s [s].
+    /// Sampling time T_s \[s\].
     pub sample_time_s: f64,
     /// Discretization rule.
     pub discretization: Discretization,

@@ -27,7 +27,7 @@ pub enum StepOutcome {
     /// at `time_s` (`fmi2LastSuccessfulTime`, at most t + h); no further
     /// step may be taken, only `fmi2Terminate`.
     Terminated {
-        /// The time the FMU reached [s].
+        /// The time the FMU reached \[s\].
         time_s: f64,
     },
 }

@@ -29,11 +29,11 @@ const S_PER_H: f64 = 3600.0;
 pub struct BuildingMetrics {
     /// The building's name.
     pub name: String,
-    /// RMS of T_b − T_set over the communication points [K].
+    /// RMS of T_b − T_set over the communication points \[K\].
     pub tracking_rms_k: f64,
     /// ∫ max(0, T_set − T_b) dt [K h].
     pub discomfort_k_h: f64,
-    /// Largest fall of T_b below its initial value [K].
+    /// Largest fall of T_b below its initial value \[K\].
     pub max_fall_below_initial_k: f64,
 }
 
@@ -47,14 +47,14 @@ pub struct Metrics {
     pub max_discomfort_building: Option<String>,
     /// The mean discomfort over the buildings [K h] (0 without buildings).
     pub mean_discomfort_k_h: f64,
-    /// The largest fall below the initial temperature over the buildings [K].
+    /// The largest fall below the initial temperature over the buildings \[K\].
     pub max_fall_below_initial_k: f64,
     /// The building with the largest fall (None when no building fell
     /// below its initial temperature).
     pub max_fall_building: Option<String>,
-    /// ∫ Σ Q_b dt [kWh].
+    /// ∫ Σ Q_b dt \[kWh\].
     pub heat_to_buildings_kwh: f64,
-    /// ∫ Q_HP dt [kWh].
+    /// ∫ Q_HP dt \[kWh\].
     pub heat_from_producer_kwh: f64,
     /// η = ∫ Σ Q_b dt / ∫ Q_HP dt.
     pub efficiency: Option<f64>,

@@ -52,9 +52,9 @@ pub struct RunSummary {
     pub steps_done: usize,
     /// Steps of the scenario N.
     pub steps: usize,
-    /// Communication step T_s [s].
+    /// Communication step T_s \[s\].
     pub sample_time_s: f64,
-    /// Simulated time reached [s].
+    /// Simulated time reached \[s\].
     pub simulated_s: f64,
     /// Metrics over the communication points reached.
     pub metrics: Metrics,

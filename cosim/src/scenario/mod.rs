@@ -88,9 +88,9 @@ pub enum ScenarioError {
     TooManySteps {
         /// The file.
         file: PathBuf,
-        /// Its duration [s].
+        /// Its duration \[s\].
         duration_s: f64,
-        /// Its T_s [s].
+        /// Its T_s \[s\].
         sample_time_s: f64,
         /// duration / T_s.
         steps: f64,
@@ -138,9 +138,9 @@ pub struct ScenarioFile {
     /// by default `dhn run` packs one for the network.
     #[serde(default)]
     pub fmu: Option<PathBuf>,
-    /// Simulated time [s] (> 0).
+    /// Simulated time \[s\] (> 0).
     pub duration_s: f64,
-    /// Communication step T_s [s] (> 0, dividing the duration).
+    /// Communication step T_s \[s\] (> 0, dividing the duration).
     pub sample_time_s: f64,
     /// Initial temperatures.
     pub initial: InitialSpec,
@@ -205,7 +205,7 @@ fn yes() -> bool {
     true
 }
 
-/// Initial temperatures of the plant [K].
+/// Initial temperatures of the plant \[K\].
 #[derive(Debug, Clone, PartialEq)]
 pub struct InitialState {
     /// F, S1, S2, S3 of every building.
@@ -221,7 +221,7 @@ pub struct InitialState {
 pub struct ProducerSettings {
     /// Mode of the plant's producer.
     pub mode: ProducerMode,
-    /// Supply temperature set-point before the first decision [K].
+    /// Supply temperature set-point before the first decision \[K\].
     pub initial_supply_temp_k: f64,
     /// Producer flow set-point before the first decision [kg/s].
     pub initial_flow_kg_s: f64,
@@ -240,9 +240,9 @@ pub struct Scenario {
     pub topology: Topology,
     /// A prebuilt FMU to load instead of packing one (resolved).
     pub fmu: Option<PathBuf>,
-    /// Simulated time [s].
+    /// Simulated time \[s\].
     pub duration_s: f64,
-    /// Communication step T_s [s].
+    /// Communication step T_s \[s\].
     pub sample_time_s: f64,
     /// Number of steps N = duration / T_s.
     pub steps: usize,
@@ -250,9 +250,9 @@ pub struct Scenario {
     pub initial: InitialState,
     /// The producer.
     pub producer: ProducerSettings,
-    /// Ambient temperature [K].
+    /// Ambient temperature \[K\].
     pub ambient_k: Profile,
-    /// Set-point of every building [K], in network order.
+    /// Set-point of every building \[K\], in network order.
     pub setpoints_k: Vec<Profile>,
     /// The controller.
     pub controller: ControllerConfig,
@@ -472,7 +472,7 @@ impl Scenario {
         })
     }
 
-    /// t_k = k · T_s [s], from the integer k (never accumulated).
+    /// t_k = k · T_s \[s\], from the integer k (never accumulated).
     pub fn time_s(&self, k: usize) -> f64 {
         // Step counts are far below 2^53: the conversion is exact.
         k as f64 * self.sample_time_s

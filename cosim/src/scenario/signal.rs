@@ -33,13 +33,13 @@ pub enum Signal {
         base: f64,
         /// Peak rise above the base.
         amplitude: f64,
-        /// Time from one zero crossing to the next [s].
+        /// Time from one zero crossing to the next \[s\].
         half_period_s: f64,
     },
     /// `{"kind": "schedule", "points": [[t_s, v], …]}`: each value holds from
     /// its time to the next point's.
     Schedule {
-        /// (time [s], value) pairs in strictly increasing time.
+        /// (time \[s\], value) pairs in strictly increasing time.
         points: Vec<(f64, f64)>,
     },
     /// `{"kind": "csv", "file": "x.csv", "time_column": "time",
@@ -48,7 +48,7 @@ pub enum Signal {
     Csv {
         /// The CSV file, relative to the scenario file's directory.
         file: PathBuf,
-        /// The column of times [s] (default `time`).
+        /// The column of times \[s\] (default `time`).
         #[serde(default = "default_time_column")]
         time_column: String,
         /// The column of values.

@@ -24,7 +24,7 @@
 //!
 //! Inputs come from a CSV file: a `time` column (s), then input variables
 //! by name, read between rows as [`Interpolation`] says (see
-//! [`interpolate`]). The output CSV has `time`, then every output variable
+//! `interpolate`). The output CSV has `time`, then every output variable
 //! by name (Booleans as 0 and 1), one row per communication point
 //! including t_0; numbers are written in Rust's shortest round-trip form,
 //! so they read back bit for bit.
@@ -58,9 +58,9 @@ const TIME_SLACK: f64 = 1e-9;
 /// What to simulate: plain settings, checked by [`Settings::validate`].
 #[derive(Debug, Clone, PartialEq, Default)]
 pub struct Settings {
-    /// Stop time [s]; `stop_time_s − t_0` must be a whole number of steps.
+    /// Stop time \[s\]; `stop_time_s − t_0` must be a whole number of steps.
     pub stop_time_s: f64,
-    /// Communication step H [s], positive.
+    /// Communication step H \[s\], positive.
     pub step_s: f64,
     /// The input CSV file, if any.
     pub input: Option<PathBuf>,
@@ -137,7 +137,7 @@ pub enum SimulateError {
     /// A call failed during the run; the output up to the failure is kept.
     #[error("the run failed at t = {} s after {rows} output rows (kept in {})", Num(*time_s), out.display())]
     Run {
-        /// The communication point of the failed call [s].
+        /// The communication point of the failed call \[s\].
         time_s: f64,
         /// Rows written (including t_0's).
         rows: usize,
@@ -152,7 +152,7 @@ pub enum SimulateError {
 /// What a finished run did.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Summary {
-    /// The start time t_0 [s].
+    /// The start time t_0 \[s\].
     pub start_time_s: f64,
     /// Number of `fmi2DoStep` calls (the regular steps, and those to input
     /// events).

@@ -162,7 +162,7 @@ impl Instance {
         self.core.machine
     }
 
-    /// The FMU's time [s].
+    /// The FMU's time \[s\].
     pub fn time_s(&self) -> f64 {
         self.core.time_s
     }

@@ -20,9 +20,9 @@ pub enum PipeId {
 /// A pipe parameter.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PipeParam {
-    /// Length L [m].
+    /// Length L \[m\].
     Length,
-    /// Diameter D [m].
+    /// Diameter D \[m\].
     Diameter,
     /// Heat-transfer coefficient h [W/(m² K)].
     HeatTransfer,
@@ -33,11 +33,11 @@ pub enum PipeParam {
 pub enum BuildingParam {
     /// Heat capacity C_b [J/K].
     HeatCapacity,
-    /// Envelope area A_b [m²].
+    /// Envelope area A_b \[m²\].
     EnvelopeArea,
     /// Envelope coefficient h_b [W/(m² K)].
     EnvelopeCoefficient,
-    /// Δp_max [Pa].
+    /// Δp_max \[Pa\].
     MaxDifferentialPressure,
 }
 

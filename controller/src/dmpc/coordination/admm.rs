@@ -27,7 +27,7 @@ use models::Topology;
 pub struct IterationRecord {
     /// Iteration number, from 1.
     pub iteration: usize,
-    /// Primal residual ‖r_T‖₂ [K].
+    /// Primal residual ‖r_T‖₂ \[K\].
     pub primal_temp_k: f64,
     /// Primal residual ‖r_ṁ‖₂ [kg/s].
     pub primal_flow_kg_s: f64,

@@ -65,7 +65,7 @@ pub struct AladinSettings {
     /// depth (large: the couplings nearly hard).
     pub slack_penalty: Option<f64>,
     /// Stopping: the mismatch and the displacement per coupled temperature
-    /// entry [K].
+    /// entry \[K\].
     pub tolerance_temp_k: f64,
     /// Stopping: the same per flow entry [kg/s].
     pub tolerance_flow_kg_s: f64,

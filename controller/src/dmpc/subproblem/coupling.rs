@@ -15,18 +15,18 @@ use crate::nmpc::Horizon;
 pub struct Coupling {
     /// Supply flow across the edge [kg/s].
     pub supply_flow_kg_s: Vec<f64>,
-    /// Supply temperature across the edge [K].
+    /// Supply temperature across the edge \[K\].
     pub supply_temp_k: Vec<f64>,
     /// Return flow across the edge [kg/s].
     pub return_flow_kg_s: Vec<f64>,
-    /// Return temperature across the edge [K].
+    /// Return temperature across the edge \[K\].
     pub return_temp_k: Vec<f64>,
 }
 
 /// Class of a coupled quantity: one penalty and one stopping test each.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Class {
-    /// Temperatures [K].
+    /// Temperatures \[K\].
     Temperature,
     /// Mass flows [kg/s].
     Flow,

@@ -129,14 +129,14 @@ impl Role {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LocalData {
-    /// Measured T_F, T_S1, T_S2, T_b, T_S3, T_R (+ T_B for the last) [K].
+    /// Measured T_F, T_S1, T_S2, T_b, T_S3, T_R (+ T_B for the last) \[K\].
     pub measured_k: Vec<f64>,
-    /// T_amb(t_0 + k T_s), k = 0..=K [K].
+    /// T_amb(t_0 + k T_s), k = 0..=K \[K\].
     pub ambient_k: Vec<f64>,
-    /// T_set(t_0 + k T_s), k = 1..=K [K].
+    /// T_set(t_0 + k T_s), k = 1..=K \[K\].
     pub setpoint_k: Vec<f64>,
     /// The producer's set-points applied over the previous interval
-    /// (T_HP [K], ṁ_HP [kg/s]): the first building's rate limits.
+    /// (T_HP \[K\], ṁ_HP [kg/s]): the first building's rate limits.
     pub producer_applied: Option<(f64, f64)>,
 }
 

@@ -221,13 +221,13 @@ pub struct EnumerationItem {
 /// `<DefaultExperiment>`: every attribute optional.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct DefaultExperiment {
-    /// `startTime` [s].
+    /// `startTime` \[s\].
     pub start_time: Option<f64>,
-    /// `stopTime` [s].
+    /// `stopTime` \[s\].
     pub stop_time: Option<f64>,
     /// `tolerance`.
     pub tolerance: Option<f64>,
-    /// `stepSize` [s].
+    /// `stepSize` \[s\].
     pub step_size: Option<f64>,
 }
 
