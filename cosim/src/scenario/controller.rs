@@ -72,7 +72,18 @@ impl<'de> Deserialize<'de> for ControllerSpec {
             "open_loop" => signal::from_value_tracked(value).map(ControllerSpec::OpenLoop),
             "decmpc" => signal::from_value_tracked(value).map(ControllerSpec::DecMpc),
             "dmpc" => signal::from_value_tracked(value).map(ControllerSpec::Dmpc),
-            "cmpc" => signal::from_value_tracked(value).map(ControllerSpec::Cmpc),
+            "cmpc" => {
+                // CMPC shares DMPC's tuning but solves one problem: a
+                // coordination setting would be silently unused.
+                if value.pointer("/tuning/coordination").is_some() {
+                    return Err(D::Error::custom(
+                        "at `tuning.coordination`: CMPC solves the whole network as one \
+                         problem and has no coordination between buildings: remove the \
+                         field (or use `\"kind\": \"dmpc\"`)",
+                    ));
+                }
+                signal::from_value_tracked(value).map(ControllerSpec::Cmpc)
+            }
             other => Err(D::Error::custom(format!(
                 "at `kind`: unknown controller `{other}`: expected one of {kinds}"
             ))),
@@ -104,14 +115,15 @@ pub struct DecMpcSpec {
 }
 
 /// DMPC ([`controller::Dmpc`], SPEC §3.3) or CMPC ([`controller::Cmpc`],
-/// SPEC §3.4, which ignores `tuning.admm`); the producer must be in
-/// setpoint mode (the first building plans its supply temperature and
+/// SPEC §3.4, which refuses `tuning.coordination`); the producer must be
+/// in setpoint mode (the first building plans its supply temperature and
 /// flow).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DmpcSpec {
-    /// Weights, rate limits, horizon, discretization, SQP and ADMM settings
-    /// (SPEC §3.3 by default; `{"admm": {…}}` overrides single fields).
+    /// Weights, rate limits, horizon, discretization, SQP and coordination
+    /// settings (SPEC §3.3 by default; `{"coordination": {"kind": …, …}}`
+    /// overrides single fields of the method).
     #[serde(default)]
     pub tuning: DmpcTuning,
 }
@@ -125,7 +137,7 @@ pub enum ControllerConfig {
     DecMpc(DecMpcTuning),
     /// DMPC with its tuning.
     Dmpc(DmpcTuning),
-    /// CMPC with its tuning (the ADMM part unused).
+    /// CMPC with its tuning (its coordination, absent from the file, unused).
     Cmpc(DmpcTuning),
 }
 
