@@ -571,23 +571,6 @@ fn an_absurd_horizon_is_refused_before_anything_is_allocated() {
 }
 
 #[test]
-fn a_cmpc_scenario_with_a_coordination_is_refused() {
-    let tmp = tempfile::tempdir().expect("temp dir");
-    let scenario = scenario_copy(tmp.path(), "scenarios/paper/cmpc-24h.json", |s| {
-        s["controller"]["tuning"]["coordination"] = serde_json::json!({"kind": "aladin"});
-    });
-    refused(
-        &scenario,
-        &[],
-        &[
-            "scenario.json",
-            "controller.tuning.coordination",
-            "no coordination",
-        ],
-    );
-}
-
-#[test]
 fn dhn_solve_refuses_an_absurd_horizon() {
     let tmp = tempfile::tempdir().expect("temp dir");
     let source = repo().join("controller/tests/data/cmpc/cmpc-10h-step-00000.json");

@@ -72,18 +72,7 @@ impl<'de> Deserialize<'de> for ControllerSpec {
             "open_loop" => signal::from_value_tracked(value).map(ControllerSpec::OpenLoop),
             "decmpc" => signal::from_value_tracked(value).map(ControllerSpec::DecMpc),
             "dmpc" => signal::from_value_tracked(value).map(ControllerSpec::Dmpc),
-            "cmpc" => {
-                // CMPC shares DMPC's tuning but solves one problem: a
-                // coordination setting would be silently unused.
-                if value.pointer("/tuning/coordination").is_some() {
-                    return Err(D::Error::custom(
-                        "at `tuning.coordination`: CMPC solves the whole network as one \
-                         problem and has no coordination between buildings: remove the \
-                         field (or use `\"kind\": \"dmpc\"`)",
-                    ));
-                }
-                signal::from_value_tracked(value).map(ControllerSpec::Cmpc)
-            }
+            "cmpc" => signal::from_value_tracked(value).map(ControllerSpec::Cmpc),
             other => Err(D::Error::custom(format!(
                 "at `kind`: unknown controller `{other}`: expected one of {kinds}"
             ))),
@@ -115,9 +104,10 @@ pub struct DecMpcSpec {
 }
 
 /// DMPC ([`controller::Dmpc`], SPEC §3.3) or CMPC ([`controller::Cmpc`],
-/// SPEC §3.4, which refuses `tuning.coordination`); the producer must be
-/// in setpoint mode (the first building plans its supply temperature and
-/// flow).
+/// SPEC §3.4, which ignores `tuning.coordination`, so that a DMPC scenario
+/// whose `kind` is changed to `cmpc` runs as it is: the comparison of the
+/// two at the same tuning); the producer must be in setpoint mode (the
+/// first building plans its supply temperature and flow).
 #[derive(Debug, Clone, PartialEq, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct DmpcSpec {
@@ -137,7 +127,7 @@ pub enum ControllerConfig {
     DecMpc(DecMpcTuning),
     /// DMPC with its tuning.
     Dmpc(DmpcTuning),
-    /// CMPC with its tuning (its coordination, absent from the file, unused).
+    /// CMPC with its tuning (its coordination unused).
     Cmpc(DmpcTuning),
 }
 
