@@ -17,9 +17,9 @@ fi
 
 cargo build --release --workspace
 cargo test --release --workspace
-# The API documentation builds without a warning (a unit in brackets, [K],
-# reads as a broken link unless escaped).
-RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --workspace --quiet
+# The documentation, private items included, builds without a warning (a
+# unit in brackets, [K], reads as a broken link unless escaped).
+RUSTDOCFLAGS="-D warnings" cargo doc --no-deps --workspace --document-private-items --quiet
 
 FMU=target/fmu/dhn_plant.fmu
 target/release/dhn fmu --out "$FMU"

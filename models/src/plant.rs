@@ -345,7 +345,7 @@ impl Plant {
     }
 
     /// The reactive producer's unclamped supply command
-    /// T_nom + K_T (T_ret^set − T_R,1) [K].
+    /// T_nom + K_T (T_ret^set − T_R,1) \[K\].
     fn raw_command_k(&self, x: &[f64]) -> f64 {
         let r = &self.network.producer.reactive;
         r.nominal_supply_temp_k

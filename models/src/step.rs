@@ -29,7 +29,7 @@ use crate::plant::{Inputs, Plant, Saturation};
 
 /// Crossings of a producer limit handled within one step before giving up.
 const MAX_CROSSINGS: usize = 16;
-/// Resolution of the crossing time [s].
+/// Resolution of the crossing time \[s\].
 const CROSSING_RESOLUTION_S: f64 = 1e-7;
 /// Propagators kept for reuse (same dynamics and step length).
 const CACHE_SIZE: usize = 4;

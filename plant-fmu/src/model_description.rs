@@ -4,7 +4,7 @@
 //!
 //! The text is a pure function of the network: no generation date, fixed
 //! attribute order, so the same network always gives the same bytes (and
-//! the same GUID, [`crate::guid`]).
+//! the same GUID, [`crate::guid()`]).
 //!
 //! Model structure (FMI 2.0 §2.2.8): `Outputs` lists every output,
 //! `Derivatives` every `der(...)` in state order, and `InitialUnknowns`

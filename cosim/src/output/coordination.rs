@@ -3,9 +3,9 @@
 //!
 //! | column | meaning |
 //! |---|---|
-//! | `time` | t_k of the decision [s] |
+//! | `time` | t_k of the decision \[s\] |
 //! | `round` | round at that step, from 1 |
-//! | … | the method's own values: ADMM's `r_T`, `r_m` (primal residuals ‖r‖₂ [K], [kg/s]), `s_T`, `s_m` (dual residuals), `delta_T`, `delta_m` (penalties); ALADIN's `r_T`, `r_m` (the local solutions' mismatch), `s_T`, `s_m` (dual residuals ρ‖y − z‖), `sigma` (the coupled step's Levenberg term), `accepted` (0: rejected, the last accepted step retaken), `sweeps` (interior-point iterations of the coupled QP), `regularized` (pivots convexified), `sqp_max` (most SQP iterations of a local step), `bytes_per_edge` (sent along one edge in the round) |
+//! | … | the method's own values: ADMM's `r_T`, `r_m` (primal residuals ‖r‖₂ \[K\], [kg/s]), `s_T`, `s_m` (dual residuals), `delta_T`, `delta_m` (penalties); ALADIN's `r_T`, `r_m` (the local solutions' mismatch), `s_T`, `s_m` (dual residuals ρ‖y − z‖), `sigma` (the coupled step's Levenberg term), `accepted` (0: rejected, the last accepted step retaken), `sweeps` (interior-point iterations of the coupled QP), `regularized` (pivots convexified), `sqp_max` (most SQP iterations of a local step), `bytes_per_edge` (sent along one edge in the round) |
 //!
 //! For ADMM the same rows are also written as `admm.csv` with an
 //! `iteration` column (the paper's name). Deterministic (no wall-clock
@@ -61,13 +61,13 @@ impl CoordinationLog {
 /// One decision's coordination outcome.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct CoordinationStep {
-    /// t_k [s].
+    /// t_k \[s\].
     pub time_s: f64,
     /// Rounds done.
     pub rounds: usize,
     /// Whether the stopping rule held before the round limit.
     pub converged: bool,
-    /// Final mismatch of the temperature couplings [K].
+    /// Final mismatch of the temperature couplings \[K\].
     pub primal_temp_k: f64,
     /// Final mismatch of the flow couplings [kg/s].
     pub primal_flow_kg_s: f64,

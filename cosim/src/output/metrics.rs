@@ -1,14 +1,14 @@
 //! The metrics of a run (SPEC §5.4), from the series sampled at the
 //! communication points t_k = k T_s, k = 0..n.
 //!
-//! * Tracking RMS of building i: sqrt(1/(n+1) Σ_{k=0..n} (T_b,i(t_k) − T_set,i(t_k))²) [K],
+//! * Tracking RMS of building i: sqrt(1/(n+1) Σ_{k=0..n} (T_b,i(t_k) − T_set,i(t_k))²) \[K\],
 //!   over every communication point.
 //! * Discomfort: ∫ max(0, T_set − T_b) dt [K h] by the left rectangle rule
 //!   over the communication points: Σ_{k=0..n−1} max(0, T_set(t_k) −
 //!   T_b(t_k)) T_s / 3600 (each sample stands for the interval it opens);
 //!   the worst building's is the fairness figure.
 //! * Largest fall below the initial temperature: max_k (T_b(t_0) − T_b(t_k)),
-//!   0 if the building never falls below it [K].
+//!   0 if the building never falls below it \[K\].
 //! * Efficiency η = ∫ Σ Q_b dt / ∫ Q_HP dt (SPEC §1.6), both integrals by
 //!   the same left rectangle rule; undefined (None) when the producer fed
 //!   no heat or fewer than two points exist.
@@ -77,7 +77,7 @@ pub struct BranchMetrics {
     pub buildings: Vec<String>,
     /// The largest discomfort in the branch [K h].
     pub max_discomfort_k_h: f64,
-    /// The largest fall below the initial temperature in the branch [K].
+    /// The largest fall below the initial temperature in the branch \[K\].
     pub max_fall_below_initial_k: f64,
 }
 
@@ -117,11 +117,11 @@ impl Metrics {
 pub struct BuildingSeries<'a> {
     /// The building's name.
     pub name: &'a str,
-    /// T_b [K].
+    /// T_b \[K\].
     pub temp_k: &'a [f64],
-    /// T_set [K].
+    /// T_set \[K\].
     pub setpoint_k: &'a [f64],
-    /// Q_b [W].
+    /// Q_b \[W\].
     pub heat_w: &'a [f64],
 }
 
@@ -155,7 +155,7 @@ pub fn discomfort_k_h(temp_k: &[f64], setpoint_k: &[f64], dt_s: f64) -> f64 {
     left_integral(&deficit, dt_s) / S_PER_H
 }
 
-/// max_k (temp[0] − temp[k]), at least 0 [K].
+/// max_k (temp\[0\] − temp\[k\]), at least 0 \[K\].
 pub fn max_fall_below_initial(temp_k: &[f64]) -> f64 {
     let Some(&initial) = temp_k.first() else {
         return 0.0;

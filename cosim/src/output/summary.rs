@@ -24,7 +24,7 @@ pub enum RunStatus {
     TerminatedEarly,
 }
 
-/// Wall-clock figures of a run [s] (they differ from run to run).
+/// Wall-clock figures of a run \[s\] (they differ from run to run).
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub struct TimingSummary {
     /// The whole run, from loading the FMU to the last step.

@@ -103,7 +103,7 @@ pub enum Failure {
     Controller {
         /// Its name.
         controller: String,
-        /// t_k [s].
+        /// t_k \[s\].
         time_s: f64,
         /// Why.
         #[source]
@@ -114,7 +114,7 @@ pub enum Failure {
     ControllerPanic {
         /// Its name.
         controller: String,
-        /// t_k [s].
+        /// t_k \[s\].
         time_s: f64,
         /// The panic's message.
         message: String,
@@ -136,22 +136,22 @@ pub enum Failure {
     Interrupted {
         /// The signal's number.
         signal: i32,
-        /// t_k [s] of the last row written.
+        /// t_k \[s\] of the last row written.
         time_s: f64,
     },
     /// The plant FMU ended the simulation early; not an error: the run
-    /// ends with [`RunStatus::TerminatedEarly`].
+    /// ends with [`crate::RunStatus::TerminatedEarly`].
     #[error(
         "the plant FMU ended the simulation at t = {} s, after {steps_done} of {steps} steps \
          (fmi2DoStep({}, {}) returned fmi2Discard with fmi2Terminated)",
         Num(*time_s), Num(*step_from_s), Num(*step_s)
     )]
     PlantTerminated {
-        /// The time the plant reached (`fmi2LastSuccessfulTime`) [s].
+        /// The time the plant reached (`fmi2LastSuccessfulTime`) \[s\].
         time_s: f64,
-        /// The step it ended in: t_k and T_s [s].
+        /// The step it ended in: t_k and T_s \[s\].
         step_from_s: f64,
-        /// T_s [s].
+        /// T_s \[s\].
         step_s: f64,
         /// Whole steps taken.
         steps_done: usize,
@@ -166,7 +166,7 @@ pub enum Failure {
     Decision {
         /// Its name.
         controller: String,
-        /// t_k [s].
+        /// t_k \[s\].
         time_s: f64,
         /// What is wrong.
         what: String,

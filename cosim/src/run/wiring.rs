@@ -26,7 +26,7 @@ pub(super) struct Wiring {
     /// the item named as the scenario names the mode, numbered as the
     /// loaded FMU's modelDescription numbers it.
     pub(super) mode: (u32, i32),
-    /// `<state>_start` parameters and their values [K].
+    /// `<state>_start` parameters and their values \[K\].
     pub(super) starts: Vec<(u32, f64)>,
 }
 

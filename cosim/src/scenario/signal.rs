@@ -205,7 +205,7 @@ impl<'de, T: DeserializeOwned> Deserialize<'de> for PerBuilding<T> {
     }
 }
 
-/// Deserializes `value`; an error reads `at `<path>`: <message>` with the
+/// Deserializes `value`; an error reads ``at `<path>`: <message>`` with the
 /// path below `value`.
 pub fn from_value_tracked<T: DeserializeOwned, E: serde::de::Error>(
     value: serde_json::Value,
@@ -216,7 +216,7 @@ pub fn from_value_tracked<T: DeserializeOwned, E: serde::de::Error>(
     })
 }
 
-/// Prefixes a message with `at `<path>`: `, merging with a path the
+/// Prefixes a message with ``at `<path>`: ``, merging with a path the
 /// message already starts with.
 fn nest(path: &str, message: &str) -> String {
     let (sub, rest) = split_path(message);
@@ -228,7 +228,7 @@ fn nest(path: &str, message: &str) -> String {
     }
 }
 
-/// Splits `at `<path>`: <rest>` into its path and rest ("" and the whole
+/// Splits ``at `<path>`: <rest>`` into its path and rest ("" and the whole
 /// message when it has no such prefix).
 pub fn split_path(message: &str) -> (&str, &str) {
     message

@@ -40,11 +40,11 @@ impl Default for Limits {
 /// is `last_s`.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub(crate) struct Grid {
-    /// The time the steps cover [s], ≥ 0.
+    /// The time the steps cover \[s\], ≥ 0.
     pub span_s: f64,
-    /// The largest |t| of the grid [s].
+    /// The largest |t| of the grid \[s\].
     pub last_s: f64,
-    /// The step [s], positive and finite.
+    /// The step \[s\], positive and finite.
     pub step_s: f64,
 }
 

@@ -8,7 +8,8 @@
 //! bypass flow ṁ_B (which is also its ṁ_next) and T_next is its own state
 //! T_B, so u = [ṁ_U, T_in, ṁ_F, ṁ_B, ṁ_R]. For the root T_in, ṁ_F are the
 //! producer's set-points T_HP, ṁ_HP. The heat balances are
-//! [`BuildingCoefficients::rates`] (and the bypass [`Volume`]), with
+//! [`models::BuildingCoefficients::rates`] (and the bypass
+//! [`models::thermal::Volume`]), with
 //!
 //! ```text
 //! inlet = (ṁ_F, T_in), returns = (ṁ_next,j, T_next,j) per child j,

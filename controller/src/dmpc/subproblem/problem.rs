@@ -149,9 +149,9 @@ pub(crate) struct ColdStart {
     /// ṁ_O towards each child [kg/s] (none for a leaf, whose bypass
     /// starts at 0).
     pub outflows_kg_s: Vec<f64>,
-    /// T_in: the parent's measured T_F, or the applied T_HP [K].
+    /// T_in: the parent's measured T_F, or the applied T_HP \[K\].
     pub inlet_temp_k: f64,
-    /// T_next: each child's measured T_R [K].
+    /// T_next: each child's measured T_R \[K\].
     pub next_temps_k: Vec<f64>,
 }
 
@@ -280,7 +280,7 @@ impl BuildingProblem {
         self.max_user_flow_kg_s
     }
 
-    /// The producer's supply temperature range [K].
+    /// The producer's supply temperature range \[K\].
     pub fn producer_temp_range_k(&self) -> (f64, f64) {
         self.producer_temp_k
     }

@@ -21,13 +21,13 @@ use plotters::style::text_anchor::{HPos, Pos, VPos};
 use super::lines::time_axis_h;
 use super::{tidy, Drawable, FAMILY};
 
-/// Width of the colour bar's area, labels included [px].
+/// Width of the colour bar's area, labels included \[px\].
 const BAR_AREA_PX: u32 = 140;
-/// Height of the plot's title [px].
+/// Height of the plot's title \[px\].
 const TITLE_FONT_PX: u32 = 22;
-/// Size of the row labels [px].
+/// Size of the row labels \[px\].
 const LABEL_FONT_PX: u32 = 13;
-/// Closest spacing of two row labels [px].
+/// Closest spacing of two row labels \[px\].
 pub(super) const MIN_LABEL_SPACING_PX: f64 = 16.0;
 /// Steps between labelled rows, the smallest that fits is used.
 const LABEL_STEPS: [usize; 10] = [1, 2, 5, 10, 20, 50, 100, 200, 500, 1000];
@@ -134,7 +134,7 @@ pub(super) struct HeatMap {
     pub(super) value_label: String,
     /// The buildings' names, in network order (top to bottom).
     pub(super) rows: Vec<String>,
-    /// Interval edges t_0 … t_n [h].
+    /// Interval edges t_0 … t_n \[h\].
     pub(super) edges_h: Vec<f64>,
     /// `values[row][k]`: the value over [t_k, t_k+1).
     pub(super) values: Vec<Vec<f64>>,

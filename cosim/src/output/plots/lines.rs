@@ -1,4 +1,4 @@
-//! Line figures: one or more panels over time [h], each with traces
+//! Line figures: one or more panels over time \[h\], each with traces
 //! (solid or dashed lines, or a shaded band between two curves) and a
 //! legend; a panel's y axis is linear or logarithmic.
 
@@ -120,7 +120,7 @@ fn chart<'a, 'b, DB: DrawingBackend>(
     builder
 }
 
-/// The end of the time axis [h] (1 h for an empty run).
+/// The end of the time axis \[h\] (1 h for an empty run).
 pub(super) fn time_axis_h(x_max_h: f64) -> f64 {
     if x_max_h > 0.0 {
         x_max_h
@@ -129,7 +129,7 @@ pub(super) fn time_axis_h(x_max_h: f64) -> f64 {
     }
 }
 
-/// The grid, the axes and their labels: time [h] along x, the panel's
+/// The grid, the axes and their labels: time \[h\] along x, the panel's
 /// quantity along y, labelled by `y_format`.
 fn draw_mesh<'a, DB, Y>(
     chart: &mut ChartContext<'a, DB, Cartesian2d<RangedCoordf64, Y>>,

@@ -54,9 +54,9 @@ use lines::{Figure, Panel, Trace};
 const FONT: &[u8] = include_bytes!("../../../assets/DejaVuSans.ttf");
 /// The family the plots ask for.
 const FAMILY: &str = "sans-serif";
-/// Size of every figure [px].
+/// Size of every figure \[px\].
 const SIZE: (u32, u32) = (1000, 600);
-/// Size of the two-panel producer figure [px].
+/// Size of the two-panel producer figure \[px\].
 const PRODUCER_SIZE: (u32, u32) = (1000, 800);
 /// The most buildings drawn one line each; above, bands and heat maps.
 pub const MAX_BUILDINGS_ONE_BY_ONE: usize = 10;
@@ -76,9 +76,9 @@ const COLOURS: [RGBColor; 7] = [
 pub struct BuildingTrace<'a> {
     /// The building's name.
     pub name: &'a str,
-    /// T_b [K].
+    /// T_b \[K\].
     pub temp_k: &'a [f64],
-    /// T_set [K].
+    /// T_set \[K\].
     pub setpoint_k: &'a [f64],
     /// ṁ_U [kg/s].
     pub user_flow_kg_s: &'a [f64],
@@ -87,13 +87,13 @@ pub struct BuildingTrace<'a> {
 /// What the plots show (SI, sampled at t_0..t_n).
 #[derive(Debug, Clone)]
 pub struct PlotData<'a> {
-    /// t_k [s].
+    /// t_k \[s\].
     pub time_s: &'a [f64],
-    /// The scenario's duration [s] (the time axis' end).
+    /// The scenario's duration \[s\] (the time axis' end).
     pub duration_s: f64,
     /// Every building.
     pub buildings: Vec<BuildingTrace<'a>>,
-    /// HP.T_supply [K].
+    /// HP.T_supply \[K\].
     pub supply_temp_k: &'a [f64],
     /// HP.m_flow [kg/s].
     pub producer_flow_kg_s: &'a [f64],
@@ -105,11 +105,11 @@ pub struct PlotData<'a> {
 pub struct CoordinationPlotData<'a> {
     /// The method's name as the plot shows it (`ADMM`, `ALADIN`).
     pub method: &'a str,
-    /// t_k [s].
+    /// t_k \[s\].
     pub time_s: &'a [f64],
-    /// The scenario's duration [s] (the time axis' end).
+    /// The scenario's duration \[s\] (the time axis' end).
     pub duration_s: f64,
-    /// Final ‖r_T‖₂ [K].
+    /// Final ‖r_T‖₂ \[K\].
     pub primal_temp_k: &'a [f64],
     /// Final ‖r_ṁ‖₂ [kg/s].
     pub primal_flow_kg_s: &'a [f64],

@@ -28,7 +28,7 @@ const CURVATURE_KEPT: f64 = 0.1;
 /// (paper `dmpc-24h` at 9000 s: the flow residual 1464 → 4456 over 27
 /// rounds). The price: a correction that comes and goes from one system
 /// to the next can keep the interior point from settling until
-/// [`MAX_SWEEPS`] (18 of the 133 QPs of `line-100`).
+/// [`super::MAX_SWEEPS`] (18 of the 133 QPs of `line-100`).
 pub(super) struct Convexity(pub(super) Vec<NodeConvexity>);
 
 /// One building's correction.
