@@ -272,11 +272,13 @@ impl Coordinator for Aladin {
             p.sqrt() * self.settings.tolerance_flow_kg_s,
         ];
         // Floats a round sends along one edge: λ and the coupled quantities
-        // (4K each), and per sweep the elimination block and vector up and
-        // the change down (4K × 4K, 4K, 4K) and the interior point's two
-        // scalars (the complementarity's sum up, the step length down).
+        // (4K each), and per factorized Newton system the elimination block
+        // (4K × 4K), for each of its two solves (predictor, corrector) the
+        // vector up and the change down (4K, 4K), and the interior point's
+        // six scalars (each solve's step length up and down, the
+        // complementarity's sum up and down).
         let m = (4 * steps) as f64;
-        let bytes = |sweeps: usize| 8.0 * (2.0 * m + sweeps as f64 * (m * m + 2.0 * m + 2.0));
+        let bytes = |systems: usize| 8.0 * (2.0 * m + systems as f64 * (m * m + 4.0 * m + 6.0));
         let mut rounds = Vec::new();
         let mut work = SubproblemWork::new(n);
         let mut termination = CoordinationTermination::RoundLimit;
@@ -430,7 +432,7 @@ impl Coordinator for Aladin {
             };
             record[6] = step.sweeps as f64;
             record[7] = step.regularized as f64;
-            record[9] = bytes(step.sweeps);
+            record[9] = bytes(step.sweeps + step.refused);
             rounds.push(record);
             for ((agent, s), du) in agents.iter_mut().zip(&sens).zip(&step.du) {
                 agent.take_step(s, du);

@@ -28,7 +28,10 @@ const CURVATURE_KEPT: f64 = 0.1;
 /// (paper `dmpc-24h` at 9000 s: the flow residual 1464 → 4456 over 27
 /// rounds). The price: a correction that comes and goes from one system
 /// to the next can keep the interior point from settling until
-/// [`super::MAX_SWEEPS`] (18 of the 133 QPs of `line-100`).
+/// [`super::MAX_SWEEPS`] (38 of the 446 QPs of the paper's `dmpc-24h`
+/// under ALADIN; 0 of the 140 of `line-100`). Only a building whose
+/// pivot, accepted without a correction, gave a direction beyond
+/// [`super::BLOWUP`] keeps its curvature correction to the QP's end.
 pub(super) struct Convexity(pub(super) Vec<NodeConvexity>);
 
 /// One building's correction.
@@ -45,11 +48,15 @@ impl Convexity {
         Convexity(vec![NodeConvexity::default(); buildings])
     }
 
-    /// No correction (the C stay computed).
-    pub(super) fn reset(&mut self) {
-        for c in &mut self.0 {
-            c.corrected = false;
+    /// No correction (the C stay computed), except the curvature
+    /// correction of the buildings in `forced` (building b's W: `w(b)`).
+    pub(super) fn reset<'w>(&mut self, forced: &[bool], w: impl Fn(usize) -> &'w DMatrix<f64>) {
+        for (b, c) in self.0.iter_mut().enumerate() {
+            c.corrected = forced[b];
             c.shift = 0.0;
+            if c.corrected && c.correction.is_none() {
+                c.correction = Some(curvature_correction(w(b)));
+            }
         }
     }
 

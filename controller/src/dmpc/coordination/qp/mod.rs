@@ -47,9 +47,20 @@ pub(super) const MAX_SWEEPS: usize = 100;
 /// Fraction to the boundary.
 const TAU_BOUNDARY: f64 = 0.99;
 
-/// Centering: the barrier parameter is this fraction of the mean
-/// complementarity.
-const CENTERING: f64 = 0.1;
+/// A Newton direction that moves a building's inputs (kg/s, K) by more
+/// than this from the current iterate comes from a pivot that has the
+/// inertia of a convex problem but is nearly singular: inputs within their
+/// bounds differ by at most about 10³. On `line-100` such pivots (one
+/// building, of the type whose neighbours' pivots needed the curvature
+/// correction) gave directions of 1e10–1e34 and multipliers up to 1e31,
+/// their inner neighbours then needed shifts of 1e5–1e7, and 18 of 133
+/// QPs ran to [`MAX_SWEEPS`] (8 of 43 over the first 2 h with Mehrotra's
+/// corrector alone, 0 with this bound). The directions of the QPs that
+/// settle reached 1e8 at most.
+const BLOWUP: f64 = 1e9;
+
+/// The most buildings whose correction one Newton system forces.
+const MAX_FORCED_PER_SYSTEM: usize = 3;
 
 /// The initial slack of an inequality active at the local solution.
 const T_START: f64 = 0.1;
@@ -88,6 +99,9 @@ pub(super) struct QpSolution {
     /// Buildings whose pivot needed an inertia correction in the last
     /// Newton system.
     pub regularized: usize,
+    /// Directions refused beyond [`BLOWUP`] (each one more factorization
+    /// and two more solves).
+    pub refused: usize,
 }
 
 /// A building's rows in its pivot, the same in every Newton system of a QP.
@@ -144,11 +158,70 @@ fn boundary(v: &DVector<f64>, dv: &DVector<f64>) -> f64 {
         .fold(1.0, f64::min)
 }
 
+/// The building whose inputs `swept` moves farthest from `du`, if that
+/// is more than [`BLOWUP`].
+fn blowup(swept: &Swept, du: &[DVector<f64>]) -> Option<usize> {
+    let (b, far) = swept
+        .du
+        .iter()
+        .zip(du)
+        .map(|(new, old)| (new - old).amax())
+        .enumerate()
+        .fold((0, 0.0), |m, (b, v)| if v > m.1 { (b, v) } else { m });
+    (far > BLOWUP).then_some(b)
+}
+
+/// A Newton direction: the inputs' and edges' new values, every
+/// inequality's (dt, dz) and the step length to the boundary.
+struct Direction {
+    swept: Swept,
+    steps: Vec<(DVector<f64>, DVector<f64>)>,
+    alpha: f64,
+}
+
+/// An interior point of the QP: every building's inequalities' slacks t
+/// and multipliers z, with their (G, h).
+struct Interior<'d> {
+    data: &'d [(DMatrix<f64>, DVector<f64>)],
+    t: Vec<DVector<f64>>,
+    z: Vec<DVector<f64>>,
+    total: usize,
+}
+
+impl Interior<'_> {
+    /// The mean complementarity z t.
+    fn mean_zt(&self) -> f64 {
+        let sum: f64 = self.z.iter().zip(&self.t).map(|(z, t)| z.dot(t)).sum();
+        sum / self.total.max(1) as f64
+    }
+
+    /// The mean complementarity after a step of length `alpha` along `steps`.
+    fn mean_zt_after(&self, steps: &[(DVector<f64>, DVector<f64>)], alpha: f64) -> f64 {
+        let sum: f64 = steps
+            .iter()
+            .zip(self.z.iter().zip(&self.t))
+            .map(|((dt, dz), (z, t))| (t + dt * alpha).dot(&(z + dz * alpha)))
+            .sum();
+        sum / self.total.max(1) as f64
+    }
+}
+
 impl CoupledQp<'_> {
     /// Solves the QP; None if a building's pivot cannot be made convex.
     /// Every interior-point iteration factorizes its Newton system (one
-    /// elimination sweep of the pivots) and solves it (one elimination
-    /// sweep of vectors and one substitution sweep).
+    /// elimination sweep of the pivots) and solves it twice (each one
+    /// elimination sweep of vectors and one substitution sweep): Mehrotra's
+    /// predictor (the affine direction, z t → 0) and corrector (z t → σ μ
+    /// less the predictor's second-order term, σ = (μ_aff/μ)³). With a
+    /// fixed centering (z t → 0.1 μ) instead, the first QP of `line-100`
+    /// crawled at step lengths 1e-3–1e-6 to [`MAX_SWEEPS`]; the corrector
+    /// costs a quarter more per iteration and took 32 % fewer iterations
+    /// over `line-100` (3070 against 4529).
+    ///
+    /// A direction that moves a building's inputs by more than
+    /// [`BLOWUP`] is refused: that building's
+    /// curvature correction is forced to the QP's end and the system
+    /// factorized again.
     pub fn solve(&self) -> Option<QpSolution> {
         let n = self.sens.len();
         let data: Vec<(DMatrix<f64>, DVector<f64>)> = self.sens.iter().map(inequalities).collect();
@@ -157,57 +230,73 @@ impl CoupledQp<'_> {
             .iter()
             .map(|s| DVector::zeros(s.w.nrows()))
             .collect();
-        let mut t: Vec<DVector<f64>> = data
+        let t: Vec<DVector<f64>> = data
             .iter()
             .map(|(_, h)| h.map(|v| v.max(T_START)))
             .collect();
-        let mut z: Vec<DVector<f64>> = t.iter().map(|t| t.map(|v| ZT_START / v)).collect();
-        let mut lambda: Vec<DVector<f64>> = self.duals.iter().map(flat).collect();
+        let z: Vec<DVector<f64>> = t.iter().map(|t| t.map(|v| ZT_START / v)).collect();
         let total: usize = data.iter().map(|(_, h)| h.len()).sum();
-        let mut convexity = Convexity::new(n);
-        let rows: Vec<NodeRows> = (0..n).map(|b| self.node_rows(b)).collect();
-        let mean_zt = |z: &[DVector<f64>], t: &[DVector<f64>]| {
-            let sum: f64 = z.iter().zip(t).map(|(z, t)| z.dot(t)).sum();
-            sum / total.max(1) as f64
+        let mut point = Interior {
+            data: &data,
+            t,
+            z,
+            total,
         };
-        let start = mean_zt(&z, &t);
+        let mut lambda: Vec<DVector<f64>> = self.duals.iter().map(flat).collect();
+        let mut convexity = Convexity::new(n);
+        let mut forced = vec![false; n];
+        let mut refused = 0;
+        let rows: Vec<NodeRows> = (0..n).map(|b| self.node_rows(b)).collect();
+        let start = point.mean_zt();
         let mut sweeps = 0;
         loop {
-            let tau = CENTERING * mean_zt(&z, &t);
-            let ratios: Vec<DVector<f64>> =
-                z.iter().zip(&t).map(|(z, t)| z.component_div(t)).collect();
-            convexity.reset();
-            let pivots = self.factor(&rows, &ratios, &mut convexity)?;
-            sweeps += 1;
-            let r_u: Vec<DVector<f64>> = (0..n)
-                .map(|b| {
-                    let (g, h) = &data[b];
-                    let inner = t[b].map(|v| tau / v) + ratios[b].component_mul(&(&t[b] - h));
-                    -&self.sens[b].g - g.tr_mul(&inner)
-                })
+            let mu = point.mean_zt();
+            let ratios: Vec<DVector<f64>> = point
+                .z
+                .iter()
+                .zip(&point.t)
+                .map(|(z, t)| z.component_div(t))
                 .collect();
-            let swept = self.solve_with(&rows, &pivots, r_u);
-            // The inequalities' steps and the common step length.
-            let mut steps = Vec::with_capacity(n);
-            let mut alpha: f64 = 1.0;
-            for b in 0..n {
-                let (g, h) = &data[b];
-                let dt = h - &t[b] - g * &swept.du[b];
-                let dz = t[b].map(|v| tau / v) - &z[b] - ratios[b].component_mul(&dt);
-                alpha = alpha.min(boundary(&t[b], &dt)).min(boundary(&z[b], &dz));
-                steps.push((dt, dz));
-            }
+            sweeps += 1;
+            let mut refactorized = 0;
+            let Direction {
+                swept,
+                steps,
+                alpha,
+            } = loop {
+                convexity.reset(&forced, |b| &self.sens[b].w);
+                let pivots = self.factor(&rows, &ratios, &mut convexity)?;
+                let zeros: Vec<DVector<f64>> =
+                    point.t.iter().map(|t| DVector::zeros(t.len())).collect();
+                let affine = self.direction(&rows, &pivots, &point, &ratios, &zeros);
+                let mu_affine = point.mean_zt_after(&affine.steps, affine.alpha);
+                let sigma = (mu_affine / mu.max(f64::MIN_POSITIVE)).powi(3).min(1.0);
+                let targets: Vec<DVector<f64>> = affine
+                    .steps
+                    .iter()
+                    .map(|(dt, dz)| dt.component_mul(dz).map(|v| sigma * mu - v))
+                    .collect();
+                let direction = self.direction(&rows, &pivots, &point, &ratios, &targets);
+                match blowup(&direction.swept, &du) {
+                    Some(b) if !forced[b] && refactorized < MAX_FORCED_PER_SYSTEM => {
+                        forced[b] = true;
+                        refactorized += 1;
+                        refused += 1;
+                    }
+                    _ => break direction,
+                }
+            };
             for (b, (dt, dz)) in steps.into_iter().enumerate() {
                 let change = &swept.du[b] - &du[b];
                 du[b] += change * alpha;
-                t[b] += dt * alpha;
-                z[b] += dz * alpha;
+                point.t[b] += dt * alpha;
+                point.z[b] += dz * alpha;
             }
             for (l, new) in lambda.iter_mut().zip(&swept.edges) {
                 let change = new - &*l;
                 *l += change * alpha;
             }
-            let settled = mean_zt(&z, &t) <= 1e-9 * start.max(f64::MIN_POSITIVE) && alpha > 0.5;
+            let settled = point.mean_zt() <= 1e-9 * start.max(f64::MIN_POSITIVE) && alpha > 0.5;
             if settled || sweeps == MAX_SWEEPS || total == 0 {
                 break;
             }
@@ -217,7 +306,45 @@ impl CoupledQp<'_> {
             lambda: lambda.iter().map(|l| unflat(l, self.steps)).collect(),
             sweeps,
             regularized: convexity.regularized(),
+            refused,
         })
+    }
+
+    /// The Newton direction of a factorized system (`pivots`) at `point`
+    /// for complementarity targets `targets` (z t = targets, linearized).
+    fn direction(
+        &self,
+        rows: &[NodeRows],
+        pivots: &[Pivot],
+        point: &Interior<'_>,
+        ratios: &[DVector<f64>],
+        targets: &[DVector<f64>],
+    ) -> Direction {
+        let n = pivots.len();
+        let r_u: Vec<DVector<f64>> = (0..n)
+            .map(|b| {
+                let (g, h) = &point.data[b];
+                let t = &point.t[b];
+                let inner = targets[b].component_div(t) + ratios[b].component_mul(&(t - h));
+                -&self.sens[b].g - g.tr_mul(&inner)
+            })
+            .collect();
+        let swept = self.solve_with(rows, pivots, r_u);
+        let mut steps = Vec::with_capacity(n);
+        let mut alpha: f64 = 1.0;
+        for b in 0..n {
+            let (g, h) = &point.data[b];
+            let (t, z) = (&point.t[b], &point.z[b]);
+            let dt = h - t - g * &swept.du[b];
+            let dz = targets[b].component_div(t) - z - ratios[b].component_mul(&dt);
+            alpha = alpha.min(boundary(t, &dt)).min(boundary(z, &dz));
+            steps.push((dt, dz));
+        }
+        Direction {
+            swept,
+            steps,
+            alpha,
+        }
     }
 
     /// Threads for the branches of a sweep: one below
@@ -351,7 +478,11 @@ impl CoupledQp<'_> {
     /// regularization and right-hand side.
     fn node_rows(&self, b: usize) -> NodeRows {
         let delta_edge = 1.0 / self.slack_penalty;
-        let delta_local = 1e-9 * delta_edge;
+        let delta_local = std::env::var("DHN_DLOCAL")
+            .ok()
+            .and_then(|v| v.parse().ok())
+            .unwrap_or(1e-9)
+            * delta_edge;
         let s = &self.sens[b];
         let k = s.w.nrows();
         let local = s.equalities.nrows();

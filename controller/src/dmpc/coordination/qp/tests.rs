@@ -145,3 +145,17 @@ fn the_sweep_solves_the_coupled_qp_of_a_line() {
     // Above PARALLEL_SWEEP_BUILDINGS: the two halves on two threads.
     sweep_solves_the_coupled_qp_of_a_line(PARALLEL_SWEEP_BUILDINGS + 6);
 }
+
+/// A direction is refused for the building that moves farthest, and only
+/// beyond BLOWUP.
+#[test]
+fn a_direction_beyond_the_bound_names_the_building_that_moves_farthest() {
+    let at = |v: [f64; 2]| DVector::from_column_slice(&v);
+    let du = vec![at([1.0, 0.0]), at([0.0, -2.0]), at([0.0, 0.0])];
+    let swept = |far: f64| Swept {
+        du: vec![at([1.0, 0.5 * far]), at([0.0, -2.0 - far]), at([3.0, 0.0])],
+        edges: Vec::new(),
+    };
+    assert_eq!(blowup(&swept(10.0 * BLOWUP), &du), Some(1));
+    assert_eq!(blowup(&swept(0.5 * BLOWUP), &du), None);
+}
