@@ -14,7 +14,7 @@
 //! whose residuals meet its rule ends before the coupled step (`sweeps` 0
 //! in the printed round), as the recorded ones at 3 and 30 buildings do:
 //! those time the local solves and the residuals only. The ones at 10 and
-//! 100 buildings take their coupled step (17 and 25 Newton systems).
+//! 100 buildings take their coupled step (21 and 25 Newton systems).
 // A benchmark binary has no API; `criterion_group!` defines an undocumented
 // `pub fn benches` that no doc comment can reach.
 #![allow(missing_docs)]
