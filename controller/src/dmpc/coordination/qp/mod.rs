@@ -215,8 +215,8 @@ impl CoupledQp<'_> {
     /// less the predictor's second-order term, σ = (μ_aff/μ)³). With a
     /// fixed centering (z t → 0.1 μ) instead, the first QP of `line-100`
     /// crawled at step lengths 1e-3–1e-6 to [`MAX_SWEEPS`]; the corrector
-    /// costs a quarter more per iteration and took 32 % fewer iterations
-    /// over `line-100` (3070 against 4529).
+    /// costs a quarter more per iteration; with the bound below it took
+    /// 32 % fewer iterations over `line-100` (3070 against 4529).
     ///
     /// A direction that moves a building's inputs by more than
     /// [`BLOWUP`] is refused: that building's
