@@ -478,11 +478,7 @@ impl CoupledQp<'_> {
     /// regularization and right-hand side.
     fn node_rows(&self, b: usize) -> NodeRows {
         let delta_edge = 1.0 / self.slack_penalty;
-        let delta_local = std::env::var("DHN_DLOCAL")
-            .ok()
-            .and_then(|v| v.parse().ok())
-            .unwrap_or(1e-9)
-            * delta_edge;
+        let delta_local = 1e-9 * delta_edge;
         let s = &self.sens[b];
         let k = s.w.nrows();
         let local = s.equalities.nrows();
