@@ -31,7 +31,7 @@ const CURVATURE_KEPT: f64 = 0.1;
 /// [`super::MAX_SWEEPS`] (38 of the 446 QPs of the paper's `dmpc-24h`
 /// under ALADIN; 0 of the 140 of `line-100`). Only a building whose
 /// pivot, accepted without a correction, gave a direction beyond
-/// [`super::BLOWUP`] keeps its curvature correction to the QP's end.
+/// [`super::interior::BLOWUP`] keeps its curvature correction to the QP's end.
 pub(super) struct Convexity(pub(super) Vec<NodeConvexity>);
 
 /// One building's correction.

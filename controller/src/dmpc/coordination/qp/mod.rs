@@ -32,9 +32,11 @@ use nalgebra::{DMatrix, DVector};
 
 mod convexity;
 mod elimination;
+mod interior;
 
 use convexity::{Convexity, NodeConvexity};
 pub(super) use elimination::Elimination;
+use interior::{blowup, boundary, Direction, Interior};
 
 use super::parallel;
 use crate::dmpc::subproblem::{Coupling, Sensitivity};
@@ -43,21 +45,6 @@ use models::Topology;
 
 /// The most interior-point iterations (Newton systems) of one QP.
 pub(super) const MAX_SWEEPS: usize = 100;
-
-/// Fraction to the boundary.
-const TAU_BOUNDARY: f64 = 0.99;
-
-/// A Newton direction that moves a building's inputs (kg/s, K) by more
-/// than this from the current iterate comes from a pivot that has the
-/// inertia of a convex problem but is nearly singular: inputs within their
-/// bounds differ by at most about 10³. On `line-100` such pivots (one
-/// building, of the type whose neighbours' pivots needed the curvature
-/// correction) gave directions of 1e10–1e34 and multipliers up to 1e31,
-/// their inner neighbours then needed shifts of 1e5–1e7, and 18 of 133
-/// QPs ran to [`MAX_SWEEPS`] (8 of 43 over the first 2 h with Mehrotra's
-/// corrector alone, 0 with this bound). The directions of the QPs that
-/// settle reached 1e8 at most.
-const BLOWUP: f64 = 1e9;
 
 /// The most buildings whose correction one Newton system forces.
 const MAX_FORCED_PER_SYSTEM: usize = 3;
@@ -99,7 +86,7 @@ pub(super) struct QpSolution {
     /// Buildings whose pivot needed an inertia correction in the last
     /// Newton system.
     pub regularized: usize,
-    /// Directions refused beyond [`BLOWUP`] (each one more factorization
+    /// Directions refused beyond [`interior::BLOWUP`] (each one more factorization
     /// and two more solves).
     pub refused: usize,
 }
@@ -149,63 +136,6 @@ fn inequalities(s: &Sensitivity) -> (DMatrix<f64>, DVector<f64>) {
     (g, h)
 }
 
-/// The largest α ≤ 1 with v + α dv ≥ (1 − TAU_BOUNDARY) v.
-fn boundary(v: &DVector<f64>, dv: &DVector<f64>) -> f64 {
-    v.iter()
-        .zip(dv.iter())
-        .filter(|(_, d)| **d < 0.0)
-        .map(|(x, d)| -TAU_BOUNDARY * x / d)
-        .fold(1.0, f64::min)
-}
-
-/// The building whose inputs `swept` moves farthest from `du`, if that
-/// is more than [`BLOWUP`].
-fn blowup(swept: &Swept, du: &[DVector<f64>]) -> Option<usize> {
-    let (b, far) = swept
-        .du
-        .iter()
-        .zip(du)
-        .map(|(new, old)| (new - old).amax())
-        .enumerate()
-        .fold((0, 0.0), |m, (b, v)| if v > m.1 { (b, v) } else { m });
-    (far > BLOWUP).then_some(b)
-}
-
-/// A Newton direction: the inputs' and edges' new values, every
-/// inequality's (dt, dz) and the step length to the boundary.
-struct Direction {
-    swept: Swept,
-    steps: Vec<(DVector<f64>, DVector<f64>)>,
-    alpha: f64,
-}
-
-/// An interior point of the QP: every building's inequalities' slacks t
-/// and multipliers z, with their (G, h).
-struct Interior<'d> {
-    data: &'d [(DMatrix<f64>, DVector<f64>)],
-    t: Vec<DVector<f64>>,
-    z: Vec<DVector<f64>>,
-    total: usize,
-}
-
-impl Interior<'_> {
-    /// The mean complementarity z t.
-    fn mean_zt(&self) -> f64 {
-        let sum: f64 = self.z.iter().zip(&self.t).map(|(z, t)| z.dot(t)).sum();
-        sum / self.total.max(1) as f64
-    }
-
-    /// The mean complementarity after a step of length `alpha` along `steps`.
-    fn mean_zt_after(&self, steps: &[(DVector<f64>, DVector<f64>)], alpha: f64) -> f64 {
-        let sum: f64 = steps
-            .iter()
-            .zip(self.z.iter().zip(&self.t))
-            .map(|((dt, dz), (z, t))| (t + dt * alpha).dot(&(z + dz * alpha)))
-            .sum();
-        sum / self.total.max(1) as f64
-    }
-}
-
 impl CoupledQp<'_> {
     /// Solves the QP; None if a building's pivot cannot be made convex.
     /// Every interior-point iteration factorizes its Newton system (one
@@ -219,7 +149,7 @@ impl CoupledQp<'_> {
     /// 32 % fewer iterations over `line-100` (3070 against 4529).
     ///
     /// A direction that moves a building's inputs by more than
-    /// [`BLOWUP`] is refused: that building's
+    /// [`interior::BLOWUP`] is refused: that building's
     /// curvature correction is forced to the QP's end and the system
     /// factorized again.
     pub fn solve(&self) -> Option<QpSolution> {
@@ -247,6 +177,8 @@ impl CoupledQp<'_> {
         let mut forced = vec![false; n];
         let mut refused = 0;
         let rows: Vec<NodeRows> = (0..n).map(|b| self.node_rows(b)).collect();
+        // The predictor's targets: z t = 0.
+        let zeros: Vec<DVector<f64>> = point.t.iter().map(|t| DVector::zeros(t.len())).collect();
         let start = point.mean_zt();
         let mut sweeps = 0;
         loop {
@@ -266,8 +198,6 @@ impl CoupledQp<'_> {
             } = loop {
                 convexity.reset(&forced, |b| &self.sens[b].w);
                 let pivots = self.factor(&rows, &ratios, &mut convexity)?;
-                let zeros: Vec<DVector<f64>> =
-                    point.t.iter().map(|t| DVector::zeros(t.len())).collect();
                 let affine = self.direction(&rows, &pivots, &point, &ratios, &zeros);
                 let mu_affine = point.mean_zt_after(&affine.steps, affine.alpha);
                 let sigma = (mu_affine / mu.max(f64::MIN_POSITIVE)).powi(3).min(1.0);

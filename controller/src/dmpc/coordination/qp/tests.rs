@@ -1,5 +1,6 @@
 //! The coupled QP against exact solutions.
 
+use super::interior::BLOWUP;
 use super::*;
 use crate::dmpc::subproblem::Inequality;
 
