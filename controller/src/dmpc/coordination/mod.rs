@@ -104,24 +104,25 @@ pub(super) fn parallel<A: Send, T: Send>(
         return items.iter_mut().enumerate().map(|(i, a)| f(i, a)).collect();
     }
     let chunk = n.div_ceil(threads);
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = items
-            .chunks_mut(chunk)
+    let f = &f;
+    let run = move |c: usize, part: &mut [A]| {
+        part.iter_mut()
             .enumerate()
-            .map(|(c, part)| {
-                let f = &f;
-                scope.spawn(move || {
-                    part.iter_mut()
-                        .enumerate()
-                        .map(|(i, a)| f(c * chunk + i, a))
-                        .collect::<Vec<T>>()
-                })
-            })
+            .map(|(i, a)| f(c * chunk + i, a))
+            .collect::<Vec<T>>()
+    };
+    std::thread::scope(|scope| {
+        let mut parts = items.chunks_mut(chunk).enumerate();
+        let first = parts.next();
+        // The other chunks on threads of their own, the first on this one.
+        let handles: Vec<_> = parts
+            .map(|(c, part)| scope.spawn(move || run(c, part)))
             .collect();
-        handles
-            .into_iter()
-            .flat_map(|h| h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)))
-            .collect()
+        let mut out = first.map(|(c, part)| run(c, part)).unwrap_or_default();
+        for h in handles {
+            out.extend(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+        }
+        out
     })
 }
 

@@ -143,8 +143,9 @@ impl BlockTree {
 /// messages.
 #[derive(Debug, Clone)]
 pub(crate) struct Pivot {
-    /// The node's rows on its own inputs (rows × inputs).
+    /// The node's rows on its own inputs (rows × inputs), and Eᵀ.
     e: DMatrix<f64>,
+    et: DMatrix<f64>,
     rho: f64,
     /// C = I − ρ D, diagonal.
     c: DVector<f64>,
@@ -154,9 +155,11 @@ pub(crate) struct Pivot {
     qe: DMatrix<f64>,
     /// Cholesky of D + C E Q⁻¹ Eᵀ C (= −S).
     s: Cholesky<f64, Dyn>,
-    /// M⁻¹ [0; I]: its input part (inputs × rows) and its multiplier part
-    /// (rows × rows). With B = [0; F] (rows on the parent's inputs),
-    /// M⁻¹ B = [y_u; y_l] F.
+    /// The rows whose columns of M⁻¹ [0; I] it keeps ([`PivotRows::keeping`]).
+    kept: std::ops::Range<usize>,
+    /// Those columns of M⁻¹ [0; I]: its input part (inputs × kept rows) and
+    /// its multiplier part (rows × kept rows). With B = [0; F] (rows on the
+    /// parent's inputs, zero outside the kept rows), M⁻¹ B = [y_u; y_l] F.
     y_u: DMatrix<f64>,
     y_l: DMatrix<f64>,
 }
@@ -192,14 +195,49 @@ fn coefficients(all: &[ReducedRow], rows: &[usize], block: usize, n: usize) -> D
 }
 
 /// (L Lᵀ)⁻¹ b for many right-hand sides: the forward solve on L and the
-/// backward one on its transpose, both by columns (nalgebra's own
-/// `Cholesky::solve` does the backward one by dot products, twice as slow
-/// on a pivot's blocks).
-fn cholesky_solve(chol: &Cholesky<f64, Dyn>, mut b: DMatrix<f64>) -> DMatrix<f64> {
+/// backward one on its transpose, on bᵀ so that every update runs along a
+/// contiguous row of b (all its columns at once). Every entry sees the same
+/// operations in the same order as in nalgebra's column-by-column
+/// `solve_lower_triangular_mut` and `solve_upper_triangular_mut` on Lᵀ (the
+/// results are the same to the bit); on a pivot's blocks (28 inputs, 24
+/// columns) it takes about 60 % of their time.
+fn cholesky_solve(chol: &Cholesky<f64, Dyn>, b: DMatrix<f64>) -> DMatrix<f64> {
     let l = chol.l_dirty();
-    l.solve_lower_triangular_mut(&mut b);
-    l.transpose().solve_upper_triangular_mut(&mut b);
-    b
+    let n = l.nrows();
+    let m = b.ncols();
+    if n == 0 || m == 0 {
+        return b;
+    }
+    let mut bt = b.transpose();
+    let l = l.as_slice();
+    let x = bt.as_mut_slice();
+    // Row k of the solution, negated.
+    let mut minus = vec![0.0; m];
+    let settle = |x: &mut [f64], k: usize, minus: &mut [f64]| {
+        let diag = l[k * n + k];
+        for (v, out) in x[k * m..(k + 1) * m].iter_mut().zip(minus.iter_mut()) {
+            *v /= diag;
+            *out = -*v;
+        }
+    };
+    let update = |x: &mut [f64], i: usize, coef: f64, minus: &[f64]| {
+        for (v, r) in x[i * m..(i + 1) * m].iter_mut().zip(minus) {
+            *v += r * coef;
+        }
+    };
+    for k in 0..n {
+        settle(x, k, &mut minus);
+        for i in k + 1..n {
+            update(x, i, l[k * n + i], &minus);
+        }
+    }
+    for k in (0..n).rev() {
+        settle(x, k, &mut minus);
+        for i in 0..k {
+            update(x, i, l[i * n + k], &minus);
+        }
+    }
+    bt.transpose()
 }
 
 /// `m` with its rows scaled by `d`.
@@ -213,23 +251,43 @@ fn scale_rows(d: &DVector<f64>, m: &DMatrix<f64>) -> DMatrix<f64> {
 }
 
 /// A pivot's rows E and their regularization D, with the products EᵀE and
-/// Eᵀ D E every factorization of the pivot needs. An interior point
-/// factorizes a node's pivot with the same rows in every Newton system: a
-/// caller that keeps them (ALADIN's coupled QP) builds them once per QP.
+/// Eᵀ D E every factorization of the pivot needs, and the rows whose
+/// columns of M⁻¹ the pivot keeps (those its parent's update and the
+/// substitution read). An interior point factorizes a node's pivot with the
+/// same rows in every Newton system: a caller that keeps them (ALADIN's
+/// coupled QP) builds them once per QP.
 #[derive(Debug, Clone)]
 pub(crate) struct PivotRows {
     e: DMatrix<f64>,
     d: DVector<f64>,
     ete: DMatrix<f64>,
     etde: DMatrix<f64>,
+    kept: std::ops::Range<usize>,
 }
 
 impl PivotRows {
-    /// The rows `e` (rows × inputs) and their regularization `d` (> 0).
+    /// The rows `e` (rows × inputs) and their regularization `d` (> 0),
+    /// every row's column of M⁻¹ kept.
     pub fn new(e: DMatrix<f64>, d: DVector<f64>) -> Self {
+        let rows = e.nrows();
+        Self::keeping(e, d, 0..rows)
+    }
+
+    /// The same, only the columns of M⁻¹ of the rows `kept` kept (a
+    /// building's rows of its edge toward the center: its mass balances
+    /// touch no neighbour, and a third fewer columns cost a third less
+    /// of the pivot's last three products).
+    pub fn keeping(e: DMatrix<f64>, d: DVector<f64>, kept: std::ops::Range<usize>) -> Self {
+        assert!(kept.end <= e.nrows(), "the kept rows are rows of the pivot");
         let ete = e.transpose() * &e;
         let etde = e.transpose() * scale_rows(&d, &e);
-        PivotRows { e, d, ete, etde }
+        PivotRows {
+            e,
+            d,
+            ete,
+            etde,
+            kept,
+        }
     }
 }
 
@@ -238,7 +296,13 @@ impl Pivot {
     /// have the inertia of a convex problem (Q not positive definite for
     /// any ρ tried).
     pub fn new(a: &DMatrix<f64>, rows: &PivotRows) -> Result<Pivot, WrongInertia> {
-        let PivotRows { e, d, ete, etde } = rows;
+        let PivotRows {
+            e,
+            d,
+            ete,
+            etde,
+            kept,
+        } = rows;
         let n = a.nrows();
         let d_max = d.iter().fold(1e-300f64, |m, v| m.max(*v));
         let scale = (0..n).map(|i| a[(i, i)].abs()).fold(1.0, f64::max);
@@ -264,25 +328,31 @@ impl Pivot {
         let q = q_factor.ok_or(wrong)?;
         let c = d.map(|v| 1.0 - rho * v);
         let m = e.nrows();
-        let qe = cholesky_solve(&q, e.transpose());
+        let et = e.transpose();
+        let qe = cholesky_solve(&q, et.clone());
         let eqe = e * &qe;
         let mut minus_s = scale_rows(&c, &scale_rows(&c, &eqe).transpose());
         for i in 0..m {
             minus_s[(i, i)] += d[i];
         }
         let s = minus_s.cholesky().ok_or(wrong)?;
-        // M⁻¹ [0; I]: w_λ = −(−S)⁻¹ (I − ρ C E Q⁻¹Eᵀ), w_u = Q⁻¹Eᵀ (ρ I − C w_λ),
-        // v_λ = ρ E w_u + w_λ.
-        let w_l = -cholesky_solve(&s, DMatrix::identity(m, m) - scale_rows(&c, &eqe) * rho);
-        let y_u = &qe * (DMatrix::identity(m, m) * rho - scale_rows(&c, &w_l));
+        // The kept columns of M⁻¹ [0; I]: w_λ = −(−S)⁻¹ (I − ρ C E Q⁻¹Eᵀ),
+        // w_u = Q⁻¹Eᵀ (ρ I − C w_λ), v_λ = ρ E w_u + w_λ.
+        let k = kept.len();
+        let identity = DMatrix::identity(m, m).columns(kept.start, k).into_owned();
+        let ce = scale_rows(&c, &eqe.columns(kept.start, k).into_owned());
+        let w_l = -cholesky_solve(&s, &identity - ce * rho);
+        let y_u = &qe * (&identity * rho - scale_rows(&c, &w_l));
         let y_l = e * &y_u * rho + w_l;
         Ok(Pivot {
             e: e.clone(),
+            et,
             rho,
             c,
             q,
             qe,
             s,
+            kept: kept.clone(),
             y_u,
             y_l,
         })
@@ -293,7 +363,7 @@ impl Pivot {
     /// `r_u` and `r_l`:
     /// w_λ = −(D + C E Q⁻¹ Eᵀ C)⁻¹ (b_λ − C E Q⁻¹ b_u), w_u = Q⁻¹ (b_u − Eᵀ C w_λ).
     pub fn solve(&self, r_u: &DMatrix<f64>, r_l: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
-        let pu = r_u + self.e.transpose() * r_l * self.rho;
+        let pu = r_u + &self.et * r_l * self.rho;
         let qb = self.q.solve(&pu);
         let wl = -self.s.solve(&(r_l - scale_rows(&self.c, &(&self.e * &qb))));
         let wu = qb - &self.qe * scale_rows(&self.c, &wl);
@@ -312,24 +382,38 @@ impl Pivot {
     }
 
     /// The block of M⁻¹'s multiplier part on the rows `rows` (what the
-    /// parent's update −Fᵀ Y F needs, F being zero on the other rows).
+    /// parent's update −Fᵀ Y F needs, F being zero on the other rows;
+    /// `rows` within the kept rows).
     pub fn rows_block(&self, rows: std::ops::Range<usize>) -> DMatrix<f64> {
+        let column = self.kept_column(&rows);
         self.y_l
-            .view((rows.start, rows.start), (rows.len(), rows.len()))
+            .view((rows.start, column), (rows.len(), rows.len()))
             .into_owned()
     }
 
     /// The substitution: the node's solution (u, λ) from its forward one
-    /// (y_u, y_l) once its rows `rows` know q = F Δu_parent.
+    /// (y_u, y_l) once its rows `rows` (within the kept rows) know
+    /// q = F Δu_parent.
     pub fn substitute(
         &self,
         (mut u, mut l): (DVector<f64>, DVector<f64>),
         rows: std::ops::Range<usize>,
         q: &DVector<f64>,
     ) -> (DVector<f64>, DVector<f64>) {
-        u -= self.y_u.columns(rows.start, rows.len()) * q;
-        l -= self.y_l.columns(rows.start, rows.len()) * q;
+        let column = self.kept_column(&rows);
+        u -= self.y_u.columns(column, rows.len()) * q;
+        l -= self.y_l.columns(column, rows.len()) * q;
         (u, l)
+    }
+
+    /// Where the kept columns of `rows` start.
+    fn kept_column(&self, rows: &std::ops::Range<usize>) -> usize {
+        assert!(
+            rows.is_empty() || (self.kept.start <= rows.start && rows.end <= self.kept.end),
+            "rows {rows:?} outside the kept rows {:?}",
+            self.kept
+        );
+        rows.start.saturating_sub(self.kept.start)
     }
 }
 
@@ -541,5 +625,65 @@ mod tests {
             },
         ];
         assert_eq!(BlockTree::new(3, &rows).map(|_| ()), Err(NotATree));
+    }
+
+    /// A pivot of a building's shape (28 inputs, 8 local rows with a tiny
+    /// regularization, 16 edge rows), with a deterministic fill.
+    fn building_pivot() -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
+        let (n, m) = (28, 24);
+        let value = |i: usize, j: usize, s: f64| ((i * 31 + j * 17) as f64 * s).sin();
+        let b = DMatrix::from_fn(n, n, |i, j| value(i, j, 0.37));
+        let a = &b * b.transpose() + DMatrix::identity(n, n);
+        let e = DMatrix::from_fn(m, n, |i, j| {
+            if (i + j) % 3 == 0 {
+                value(i, j, 0.11)
+            } else {
+                0.0
+            }
+        });
+        let d = DVector::from_fn(m, |i, _| if i < 8 { 1e-15 } else { 1e-6 });
+        (a, e, d)
+    }
+
+    #[test]
+    fn the_row_wise_cholesky_solve_is_nalgebras_to_the_bit() {
+        let (a, e, _) = building_pivot();
+        let chol = a.clone().cholesky().expect("positive definite");
+        let mut want = e.transpose();
+        chol.l_dirty().solve_lower_triangular_mut(&mut want);
+        chol.l_dirty()
+            .transpose()
+            .solve_upper_triangular_mut(&mut want);
+        let got = cholesky_solve(&chol, e.transpose());
+        assert_eq!(got, want);
+        // And it solves: Q X = Eᵀ.
+        assert!((&a * &got - e.transpose()).amax() < 1e-9);
+    }
+
+    #[test]
+    fn a_pivot_keeping_some_rows_has_those_columns_of_the_full_one() {
+        let (a, e, d) = building_pivot();
+        let full = Pivot::new(&a, &PivotRows::new(e.clone(), d.clone())).expect("convex");
+        let edge = 8..24;
+        let kept = Pivot::new(&a, &PivotRows::keeping(e, d, edge.clone())).expect("convex");
+        assert_eq!(kept.y_u.ncols(), 16);
+        assert_eq!(kept.rows_block(edge.clone()), full.rows_block(edge.clone()));
+        let forward = (
+            DVector::from_element(28, 0.5),
+            DVector::from_element(24, -0.25),
+        );
+        let q = DVector::from_fn(16, |i, _| i as f64 * 0.1);
+        assert_eq!(
+            kept.substitute(forward.clone(), edge.clone(), &q),
+            full.substitute(forward, edge, &q)
+        );
+    }
+
+    #[test]
+    #[should_panic(expected = "outside the kept rows")]
+    fn a_pivot_refuses_the_columns_it_did_not_keep() {
+        let (a, e, d) = building_pivot();
+        let kept = Pivot::new(&a, &PivotRows::keeping(e, d, 8..24)).expect("convex");
+        let _ = kept.rows_block(0..8);
     }
 }

@@ -263,6 +263,20 @@ pub(crate) fn csc_by_rows(
 /// 1e-8 (1 + max |λ|) where any lies below: the reduced Hessian's
 /// convexification.
 pub(crate) fn raise_eigenvalues(h: &mut nalgebra::DMatrix<f64>) {
+    // Every eigenvalue is at most the largest absolute row sum: if h less
+    // 1e-8 (1 + that) I is positive definite, no eigenvalue lies below the
+    // floor and h stays as it is, without the eigendecomposition (a
+    // Cholesky factorization costs a tenth of it; the reduced Hessians of
+    // the buildings' local steps are mostly well inside).
+    let k = h.nrows();
+    let row_sum = (0..k)
+        .map(|i| h.row(i).iter().map(|v| v.abs()).sum::<f64>())
+        .fold(0.0f64, f64::max);
+    let margin = 1e-8 * (1.0 + row_sum);
+    let shifted = &*h - nalgebra::DMatrix::identity(k, k) * margin;
+    if row_sum.is_finite() && shifted.cholesky().is_some() {
+        return;
+    }
     let eigen = nalgebra::SymmetricEigen::new(h.clone());
     let top = eigen.eigenvalues.iter().fold(0.0f64, |m, l| m.max(l.abs()));
     let floor = 1e-8 * (1.0 + top);
@@ -271,5 +285,43 @@ pub(crate) fn raise_eigenvalues(h: &mut nalgebra::DMatrix<f64>) {
         *h = &eigen.eigenvectors
             * nalgebra::DMatrix::from_diagonal(&raised)
             * eigen.eigenvectors.transpose();
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::raise_eigenvalues;
+    use nalgebra::DMatrix;
+
+    /// V diag(λ) Vᵀ for an orthogonal V of a fixed fill.
+    fn with_eigenvalues(values: &[f64]) -> DMatrix<f64> {
+        let k = values.len();
+        let m = DMatrix::from_fn(k, k, |i, j| ((i * 5 + j * 3) as f64 * 0.7).sin());
+        let v = m.qr().q();
+        let h = &v
+            * DMatrix::from_diagonal(&nalgebra::DVector::from_column_slice(values))
+            * v.transpose();
+        (&h + h.transpose()) * 0.5
+    }
+
+    #[test]
+    fn a_hessian_well_inside_stays_as_it_is_and_one_below_the_floor_is_raised() {
+        let inside = with_eigenvalues(&[1.0, 2.0, 5.0, 40.0]);
+        let mut h = inside.clone();
+        raise_eigenvalues(&mut h);
+        assert_eq!(
+            h, inside,
+            "no eigenvalue below the floor: unchanged to the bit"
+        );
+        let indefinite = with_eigenvalues(&[-3.0, 1e-12, 2.0, 10.0]);
+        let mut h = indefinite.clone();
+        raise_eigenvalues(&mut h);
+        let raised = nalgebra::SymmetricEigen::new(h).eigenvalues;
+        let floor = 1e-8 * (1.0 + 10.0);
+        assert!(
+            raised.min() >= 0.99 * floor,
+            "raised to the floor: {raised}"
+        );
+        assert!((raised.max() - 10.0).abs() < 1e-9);
     }
 }

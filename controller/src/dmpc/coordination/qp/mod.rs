@@ -99,6 +99,9 @@ struct NodeRows {
     r_l: DVector<f64>,
     /// Where its edge rows sit among its rows.
     edge: std::ops::Range<usize>,
+    /// Its inequalities' nonzero coefficients (a row of G is mostly a
+    /// bound: one nonzero).
+    nonzeros: Vec<Vec<(usize, f64)>>,
 }
 
 /// One solve's solution: every building's inputs and every edge's
@@ -333,7 +336,7 @@ impl CoupledQp<'_> {
                 let mut outer: Vec<Option<DMatrix<f64>>> = vec![None; n];
                 let mut done = Vec::with_capacity(job.len());
                 for (b, mut conv) in std::mem::take(job) {
-                    let a = self.block(b, &ratios[b]);
+                    let a = self.block(b, &rows[b], &ratios[b]);
                     let (node, block) = self.factor_node(b, &rows[b], a, &outer, &mut conv)?;
                     outer[b].clone_from(&block);
                     done.push((b, node, block, conv));
@@ -350,7 +353,7 @@ impl CoupledQp<'_> {
             }
         }
         let (b, mut conv) = root_job;
-        let a = self.block(b, &ratios[b]);
+        let a = self.block(b, &rows[b], &ratios[b]);
         let (node, _) = self.factor_node(b, &rows[b], a, &outer, &mut conv)?;
         nodes[b] = Some(node);
         convexity.0[b] = conv;
@@ -358,17 +361,13 @@ impl CoupledQp<'_> {
     }
 
     /// Building b's pivot block: W + Gᵀ diag(z/t) G + σ I, its
-    /// inequalities G eliminated. A row of G is mostly a bound (one
-    /// nonzero): its term is built from its nonzeros only.
-    fn block(&self, b: usize, ratios: &DVector<f64>) -> DMatrix<f64> {
-        let s = &self.sens[b];
-        let mut a = s.w.clone();
-        let mut nonzeros: Vec<(usize, f64)> = Vec::new();
-        for (q, r) in s.inequalities.iter().zip(ratios.iter()) {
-            nonzeros.clear();
-            nonzeros.extend(q.row.iter().copied().enumerate().filter(|(_, v)| *v != 0.0));
-            for &(i, gi) in &nonzeros {
-                for &(j, gj) in &nonzeros {
+    /// inequalities G eliminated, each term built from the row's nonzeros
+    /// only (`rows.nonzeros`).
+    fn block(&self, b: usize, rows: &NodeRows, ratios: &DVector<f64>) -> DMatrix<f64> {
+        let mut a = self.sens[b].w.clone();
+        for (nonzeros, r) in rows.nonzeros.iter().zip(ratios.iter()) {
+            for &(i, gi) in nonzeros {
+                for &(j, gj) in nonzeros {
                     a[(i, j)] += r * gi * gj;
                 }
             }
@@ -426,8 +425,21 @@ impl CoupledQp<'_> {
             let target = flat(&self.mismatch[edge]) + flat(&self.duals[edge]) * delta_edge;
             r_l.rows_mut(local, edge_rows).copy_from(&(-target));
         }
+        let nonzeros = s
+            .inequalities
+            .iter()
+            .map(|q| {
+                q.row
+                    .iter()
+                    .copied()
+                    .enumerate()
+                    .filter(|(_, v)| *v != 0.0)
+                    .collect()
+            })
+            .collect();
         NodeRows {
-            rows: PivotRows::new(e, d),
+            nonzeros,
+            rows: PivotRows::keeping(e, d, local..rows),
             r_l,
             edge: local..rows,
         }
