@@ -359,26 +359,21 @@ impl Pivot {
     }
 
     /// M⁻¹ [r_u; r_λ] by the congruence M⁻¹ = Pᵀ M'⁻¹ P, P = [I ρEᵀ; 0 I],
-    /// M' = [Q, Eᵀ C; C E, −D], for right-hand sides in the columns of
-    /// `r_u` and `r_l`:
+    /// M' = [Q, Eᵀ C; C E, −D], for the right-hand side (`r_u`, `r_l`):
     /// w_λ = −(D + C E Q⁻¹ Eᵀ C)⁻¹ (b_λ − C E Q⁻¹ b_u), w_u = Q⁻¹ (b_u − Eᵀ C w_λ).
-    pub fn solve(&self, r_u: &DMatrix<f64>, r_l: &DMatrix<f64>) -> (DMatrix<f64>, DMatrix<f64>) {
-        let pu = r_u + &self.et * r_l * self.rho;
-        let qb = self.q.solve(&pu);
-        let wl = -self.s.solve(&(r_l - scale_rows(&self.c, &(&self.e * &qb))));
-        let wu = qb - &self.qe * scale_rows(&self.c, &wl);
-        let vl = &self.e * &wu * self.rho + wl;
-        (wu, vl)
-    }
-
-    /// M⁻¹ r for vectors.
     pub fn solve_vector(
         &self,
         r_u: &DVector<f64>,
         r_l: &DVector<f64>,
     ) -> (DVector<f64>, DVector<f64>) {
-        let (u, l) = self.solve(&column(r_u), &column(r_l));
-        (u.column(0).into_owned(), l.column(0).into_owned())
+        let pu = r_u + &self.et * r_l * self.rho;
+        let qb = self.q.solve(&pu);
+        let wl = -self
+            .s
+            .solve(&(r_l - self.c.component_mul(&(&self.e * &qb))));
+        let wu = qb - &self.qe * self.c.component_mul(&wl);
+        let vl = &self.e * &wu * self.rho + wl;
+        (wu, vl)
     }
 
     /// The block of M⁻¹'s multiplier part on the rows `rows` (what the
@@ -415,11 +410,6 @@ impl Pivot {
         );
         rows.start.saturating_sub(self.kept.start)
     }
-}
-
-/// A vector as a one-column matrix.
-fn column(v: &DVector<f64>) -> DMatrix<f64> {
-    DMatrix::from_column_slice(v.len(), 1, v.as_slice())
 }
 
 /// Factorizes the system for the blocks' A (each square, over the block's

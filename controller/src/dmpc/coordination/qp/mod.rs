@@ -253,24 +253,27 @@ impl CoupledQp<'_> {
         ratios: &[DVector<f64>],
         targets: &[DVector<f64>],
     ) -> Direction {
-        let n = pivots.len();
-        let r_u: Vec<DVector<f64>> = (0..n)
-            .map(|b| {
-                let (g, h) = &point.data[b];
-                let t = &point.t[b];
-                let inner = targets[b].component_div(t) + ratios[b].component_mul(&(t - h));
-                -&self.sens[b].g - g.tr_mul(&inner)
-            })
-            .collect();
-        let swept = self.solve_with(rows, pivots, r_u);
-        let mut steps = Vec::with_capacity(n);
-        let mut alpha: f64 = 1.0;
-        for b in 0..n {
+        // Building b's right-hand side, and its inequalities' step once its
+        // inputs' step is known: each on the thread of its branch.
+        let r_u = |b: usize| {
+            let (g, h) = &point.data[b];
+            let t = &point.t[b];
+            let inner = targets[b].component_div(t) + ratios[b].component_mul(&(t - h));
+            -&self.sens[b].g - g.tr_mul(&inner)
+        };
+        let step = |b: usize, du: &DVector<f64>| {
             let (g, h) = &point.data[b];
             let (t, z) = (&point.t[b], &point.z[b]);
-            let dt = h - t - g * &swept.du[b];
+            let dt = h - t - g * du;
             let dz = targets[b].component_div(t) - z - ratios[b].component_mul(&dt);
-            alpha = alpha.min(boundary(t, &dt)).min(boundary(z, &dz));
+            let alpha = boundary(t, &dt).min(boundary(z, &dz));
+            (dt, dz, alpha)
+        };
+        let (swept, per_building) = self.solve_with(rows, pivots, r_u, step);
+        let mut steps = Vec::with_capacity(per_building.len());
+        let mut alpha: f64 = 1.0;
+        for (dt, dz, a) in per_building {
+            alpha = alpha.min(a);
             steps.push((dt, dz));
         }
         Direction {
@@ -446,17 +449,27 @@ impl CoupledQp<'_> {
     }
 
     /// Solves a factorized Newton system (the buildings' `pivots` over
-    /// their `rows`) for their input right-hand sides `r_u`: the elimination sweep of vectors from the
-    /// leaves to the center (a building sends its inner neighbour its
-    /// edge's part of its forward solution), and the substitution back (a
-    /// building sends its outer neighbours the change of its coupled
-    /// quantities); the branches in parallel.
-    fn solve_with(&self, rows: &[NodeRows], pivots: &[Pivot], mut r_u: Vec<DVector<f64>>) -> Swept {
+    /// their `rows`) for their input right-hand sides `r_u(b)`: the
+    /// elimination sweep of vectors from the leaves to the center (a
+    /// building sends its inner neighbour its edge's part of its forward
+    /// solution), and the substitution back (a building sends its outer
+    /// neighbours the change of its coupled quantities); the branches in
+    /// parallel. A building's right-hand side is built, and `finish` run on
+    /// its new inputs, on the thread of its branch: the result holds
+    /// `finish`'s value for every building, in building order.
+    fn solve_with<X: Send>(
+        &self,
+        rows: &[NodeRows],
+        pivots: &[Pivot],
+        r_u: impl Fn(usize) -> DVector<f64> + Sync,
+        finish: impl Fn(usize, &DVector<f64>) -> X + Sync,
+    ) -> (Swept, Vec<X>) {
         let n = pivots.len();
         let order = self.elimination;
         type Forward = (DVector<f64>, DVector<f64>);
         // The forward solution of building b from its outer neighbours'.
-        let forward_of = |b: usize, mut r: DVector<f64>, forward: &[Option<Forward>]| {
+        let forward_of = |b: usize, forward: &[Option<Forward>]| {
+            let mut r = r_u(b);
             for &(c, e) in &order.down[b] {
                 if let Some((_, l)) = forward[c].as_ref() {
                     let (sign, f) = self.coefficient(b, e);
@@ -466,20 +479,11 @@ impl CoupledQp<'_> {
             }
             pivots[b].solve_vector(&r, &rows[b].r_l)
         };
-        let mut jobs: Vec<Vec<(usize, DVector<f64>)>> = order
-            .branches
-            .iter()
-            .map(|branch| {
-                branch
-                    .iter()
-                    .map(|&b| (b, std::mem::replace(&mut r_u[b], DVector::zeros(0))))
-                    .collect()
-            })
-            .collect();
+        let mut jobs: Vec<&[usize]> = order.branches.iter().map(Vec::as_slice).collect();
         let branches = parallel(&mut jobs, self.sweep_threads(), |_, job| {
             let mut forward: Vec<Option<Forward>> = vec![None; n];
-            for (b, r) in std::mem::take(job) {
-                forward[b] = Some(forward_of(b, r, &forward));
+            for &b in job.iter() {
+                forward[b] = Some(forward_of(b, &forward));
             }
             forward
         });
@@ -492,8 +496,7 @@ impl CoupledQp<'_> {
             }
         }
         let root = order.root;
-        let own = std::mem::replace(&mut r_u[root], DVector::zeros(0));
-        let (root_u, _) = forward_of(root, own, &forward);
+        let (root_u, _) = forward_of(root, &forward);
         // Inner neighbours before outer ones.
         let mut jobs: Vec<Vec<(usize, Option<Forward>)>> = order
             .branches
@@ -529,8 +532,9 @@ impl CoupledQp<'_> {
                     None => own,
                 };
                 let lambda = l.rows(edge.start, edge.len()).into_owned();
+                let x = finish(b, &u);
                 du[b] = Some(u.clone());
-                done.push((b, u, lambda));
+                done.push((b, u, lambda, x));
             }
             done
         });
@@ -538,14 +542,21 @@ impl CoupledQp<'_> {
             du: vec![DVector::zeros(0); n],
             edges: vec![DVector::zeros(0); self.topology.edges().len()],
         };
+        let mut finished: Vec<Option<X>> = (0..n).map(|_| None).collect();
+        finished[root] = Some(finish(root, root_u));
         swept.du[root] = root_u.clone();
-        for (b, u, lambda) in branches.into_iter().flatten() {
+        for (b, u, lambda, x) in branches.into_iter().flatten() {
             if let Some((_, e)) = order.up[b] {
                 swept.edges[e] = lambda;
             }
             swept.du[b] = u;
+            finished[b] = Some(x);
         }
-        swept
+        let finished = finished
+            .into_iter()
+            .map(|x| x.expect("every building is in a branch or the root"))
+            .collect();
+        (swept, finished)
     }
 }
 
