@@ -10,7 +10,7 @@ mod qp;
 mod sqp;
 
 pub(crate) use blocks::reduce_single;
-pub(crate) use interior::tree::{Pivot, PivotRows};
+pub(crate) use interior::pivot::{Pivot, PivotRows};
 pub use problem::{Block, Discretization, Dynamics, Horizon, LinearRow};
 pub use qp::QpError;
 pub use sqp::{NlpMethod, QpLayout, Sqp, SqpResult, SqpSettings, Termination, MAX_SQP_ITERATIONS};

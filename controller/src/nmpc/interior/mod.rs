@@ -37,6 +37,7 @@ mod direction;
 mod filter;
 mod iterate;
 mod memory;
+pub(crate) mod pivot;
 mod reduced;
 mod solve;
 mod structure;

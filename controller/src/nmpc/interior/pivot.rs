@@ -1,0 +1,334 @@
+//! One node's pivot of the Newton system of [`super::tree`]: its
+//! factorization by the congruence that reads off its inertia (the module
+//! doc of `tree` derives it), the columns of its inverse that its parent
+//! and the substitution need, and its solve. Shared by the centralized
+//! interior point (`tree::factor`) and ALADIN's coupled QP, whose
+//! buildings factorize their pivots in every Newton system.
+
+use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
+
+/// One node's factorized pivot M = [A, Eᵀ; E, −D] (A: the node's block of
+/// the system with its children's updates, E: its rows on its own inputs,
+/// D: its rows' regularization), with the columns of M⁻¹ on its rows that
+/// its parent and the substitution need. Everything in it is the node's
+/// own: a distributed agent builds it from its data and its children's
+/// messages.
+#[derive(Debug, Clone)]
+pub(crate) struct Pivot {
+    /// The node's rows on its own inputs (rows × inputs), and Eᵀ.
+    e: DMatrix<f64>,
+    et: DMatrix<f64>,
+    rho: f64,
+    /// C = I − ρ D, diagonal.
+    c: DVector<f64>,
+    /// Cholesky of Q = A + Eᵀ (2ρ I − ρ² D) E.
+    q: Cholesky<f64, Dyn>,
+    /// Q⁻¹ Eᵀ.
+    qe: DMatrix<f64>,
+    /// Cholesky of D + C E Q⁻¹ Eᵀ C (= −S).
+    s: Cholesky<f64, Dyn>,
+    /// The rows whose columns of M⁻¹ [0; I] it keeps ([`PivotRows::keeping`]).
+    kept: std::ops::Range<usize>,
+    /// Those columns of M⁻¹ [0; I]: its input part (inputs × kept rows) and
+    /// its multiplier part (rows × kept rows). With B = [0; F] (rows on the
+    /// parent's inputs, zero outside the kept rows), M⁻¹ B = [y_u; y_l] F.
+    y_u: DMatrix<f64>,
+    y_l: DMatrix<f64>,
+}
+
+/// A pivot whose Q is not positive definite: the system does not have the
+/// inertia of a convex problem (more regularization needed).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) struct WrongInertia {
+    /// The block whose pivot failed.
+    pub block: usize,
+}
+
+/// (L Lᵀ)⁻¹ b for many right-hand sides: the forward solve on L and the
+/// backward one on its transpose, on bᵀ so that every update runs along a
+/// contiguous row of b (all its columns at once). Every entry sees the same
+/// operations in the same order as in nalgebra's column-by-column
+/// `solve_lower_triangular_mut` and `solve_upper_triangular_mut` on Lᵀ (the
+/// results are the same to the bit); on a pivot's blocks (28 inputs, 24
+/// columns) it takes about 60 % of their time.
+fn cholesky_solve(chol: &Cholesky<f64, Dyn>, b: DMatrix<f64>) -> DMatrix<f64> {
+    let l = chol.l_dirty();
+    let n = l.nrows();
+    let m = b.ncols();
+    if n == 0 || m == 0 {
+        return b;
+    }
+    let mut bt = b.transpose();
+    let l = l.as_slice();
+    let x = bt.as_mut_slice();
+    // Row k of the solution, negated.
+    let mut minus = vec![0.0; m];
+    let settle = |x: &mut [f64], k: usize, minus: &mut [f64]| {
+        let diag = l[k * n + k];
+        for (v, out) in x[k * m..(k + 1) * m].iter_mut().zip(minus.iter_mut()) {
+            *v /= diag;
+            *out = -*v;
+        }
+    };
+    let update = |x: &mut [f64], i: usize, coef: f64, minus: &[f64]| {
+        for (v, r) in x[i * m..(i + 1) * m].iter_mut().zip(minus) {
+            *v += r * coef;
+        }
+    };
+    for k in 0..n {
+        settle(x, k, &mut minus);
+        for i in k + 1..n {
+            update(x, i, l[k * n + i], &minus);
+        }
+    }
+    for k in (0..n).rev() {
+        settle(x, k, &mut minus);
+        for i in 0..k {
+            update(x, i, l[i * n + k], &minus);
+        }
+    }
+    bt.transpose()
+}
+
+/// `m` with its rows scaled by `d`.
+fn scale_rows(d: &DVector<f64>, m: &DMatrix<f64>) -> DMatrix<f64> {
+    let mut out = m.clone();
+    for (i, v) in d.iter().enumerate() {
+        let mut row = out.row_mut(i);
+        row *= *v;
+    }
+    out
+}
+
+/// A pivot's rows E and their regularization D, with the products EᵀE and
+/// Eᵀ D E every factorization of the pivot needs, and the rows whose
+/// columns of M⁻¹ the pivot keeps (those its parent's update and the
+/// substitution read). An interior point factorizes a node's pivot with the
+/// same rows in every Newton system: a caller that keeps them (ALADIN's
+/// coupled QP) builds them once per QP.
+#[derive(Debug, Clone)]
+pub(crate) struct PivotRows {
+    e: DMatrix<f64>,
+    d: DVector<f64>,
+    ete: DMatrix<f64>,
+    etde: DMatrix<f64>,
+    kept: std::ops::Range<usize>,
+}
+
+impl PivotRows {
+    /// The rows `e` (rows × inputs) and their regularization `d` (> 0),
+    /// every row's column of M⁻¹ kept.
+    pub fn new(e: DMatrix<f64>, d: DVector<f64>) -> Self {
+        let rows = e.nrows();
+        Self::keeping(e, d, 0..rows)
+    }
+
+    /// The same, only the columns of M⁻¹ of the rows `kept` kept (a
+    /// building's rows of its edge toward the center: its mass balances
+    /// touch no neighbour, and a third fewer columns cost a third less
+    /// of the pivot's last three products).
+    pub fn keeping(e: DMatrix<f64>, d: DVector<f64>, kept: std::ops::Range<usize>) -> Self {
+        assert!(kept.end <= e.nrows(), "the kept rows are rows of the pivot");
+        let ete = e.transpose() * &e;
+        let etde = e.transpose() * scale_rows(&d, &e);
+        PivotRows {
+            e,
+            d,
+            ete,
+            etde,
+            kept,
+        }
+    }
+}
+
+impl Pivot {
+    /// Factorizes M = [A, Eᵀ; E, −D] (D > 0 diagonal); Err if it does not
+    /// have the inertia of a convex problem (Q not positive definite for
+    /// any ρ tried).
+    pub fn new(a: &DMatrix<f64>, rows: &PivotRows) -> Result<Pivot, WrongInertia> {
+        let PivotRows {
+            e,
+            d,
+            ete,
+            etde,
+            kept,
+        } = rows;
+        let n = a.nrows();
+        let d_max = d.iter().fold(1e-300f64, |m, v| m.max(*v));
+        let scale = (0..n).map(|i| a[(i, i)].abs()).fold(1.0, f64::max);
+        let e_norm = e.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
+        // ρ of the order that makes Eᵀ(2ρ − ρ²D)E weigh like the pivot, and
+        // ρ D ≪ 1 (C positive).
+        let rho_cap = 0.25 / d_max;
+        let mut rho = (scale / (e_norm * e_norm)).min(rho_cap);
+        let mut q_factor = None;
+        for _ in 0..4 {
+            // (Eᵀ D E ρ) ρ: ρ² alone overflows when the pivot has no rows.
+            let q = a + ete * (2.0 * rho) - (etde * rho) * rho;
+            if let Some(chol) = q.cholesky() {
+                q_factor = Some(chol);
+                break;
+            }
+            if rho >= rho_cap {
+                break;
+            }
+            rho = (rho * 100.0).min(rho_cap);
+        }
+        let wrong = WrongInertia { block: usize::MAX };
+        let q = q_factor.ok_or(wrong)?;
+        let c = d.map(|v| 1.0 - rho * v);
+        let m = e.nrows();
+        let et = e.transpose();
+        let qe = cholesky_solve(&q, et.clone());
+        let eqe = e * &qe;
+        let mut minus_s = scale_rows(&c, &scale_rows(&c, &eqe).transpose());
+        for i in 0..m {
+            minus_s[(i, i)] += d[i];
+        }
+        let s = minus_s.cholesky().ok_or(wrong)?;
+        // The kept columns of M⁻¹ [0; I]: w_λ = −(−S)⁻¹ (I − ρ C E Q⁻¹Eᵀ),
+        // w_u = Q⁻¹Eᵀ (ρ I − C w_λ), v_λ = ρ E w_u + w_λ.
+        let k = kept.len();
+        let identity = DMatrix::identity(m, m).columns(kept.start, k).into_owned();
+        let ce = scale_rows(&c, &eqe.columns(kept.start, k).into_owned());
+        let w_l = -cholesky_solve(&s, &identity - ce * rho);
+        let y_u = &qe * (&identity * rho - scale_rows(&c, &w_l));
+        let y_l = e * &y_u * rho + w_l;
+        Ok(Pivot {
+            e: e.clone(),
+            et,
+            rho,
+            c,
+            q,
+            qe,
+            s,
+            kept: kept.clone(),
+            y_u,
+            y_l,
+        })
+    }
+
+    /// M⁻¹ [r_u; r_λ] by the congruence M⁻¹ = Pᵀ M'⁻¹ P, P = [I ρEᵀ; 0 I],
+    /// M' = [Q, Eᵀ C; C E, −D], for the right-hand side (`r_u`, `r_l`):
+    /// w_λ = −(D + C E Q⁻¹ Eᵀ C)⁻¹ (b_λ − C E Q⁻¹ b_u), w_u = Q⁻¹ (b_u − Eᵀ C w_λ).
+    pub fn solve_vector(
+        &self,
+        r_u: &DVector<f64>,
+        r_l: &DVector<f64>,
+    ) -> (DVector<f64>, DVector<f64>) {
+        let pu = r_u + &self.et * r_l * self.rho;
+        let qb = self.q.solve(&pu);
+        let wl = -self
+            .s
+            .solve(&(r_l - self.c.component_mul(&(&self.e * &qb))));
+        let wu = qb - &self.qe * self.c.component_mul(&wl);
+        let vl = &self.e * &wu * self.rho + wl;
+        (wu, vl)
+    }
+
+    /// The block of M⁻¹'s multiplier part on the rows `rows` (what the
+    /// parent's update −Fᵀ Y F needs, F being zero on the other rows;
+    /// `rows` within the kept rows).
+    pub fn rows_block(&self, rows: std::ops::Range<usize>) -> DMatrix<f64> {
+        let column = self.kept_column(&rows);
+        self.y_l
+            .view((rows.start, column), (rows.len(), rows.len()))
+            .into_owned()
+    }
+
+    /// The substitution: the node's solution (u, λ) from its forward one
+    /// (y_u, y_l) once its rows `rows` (within the kept rows) know
+    /// q = F Δu_parent.
+    pub fn substitute(
+        &self,
+        (mut u, mut l): (DVector<f64>, DVector<f64>),
+        rows: std::ops::Range<usize>,
+        q: &DVector<f64>,
+    ) -> (DVector<f64>, DVector<f64>) {
+        let column = self.kept_column(&rows);
+        u -= self.y_u.columns(column, rows.len()) * q;
+        l -= self.y_l.columns(column, rows.len()) * q;
+        (u, l)
+    }
+
+    /// The kept columns of M⁻¹ [0; I]'s multiplier part (rows × kept
+    /// rows): the parent's update is −Fᵀ (this) F.
+    pub fn multiplier_columns(&self) -> &DMatrix<f64> {
+        &self.y_l
+    }
+
+    /// Where the kept columns of `rows` start.
+    fn kept_column(&self, rows: &std::ops::Range<usize>) -> usize {
+        assert!(
+            rows.is_empty() || (self.kept.start <= rows.start && rows.end <= self.kept.end),
+            "rows {rows:?} outside the kept rows {:?}",
+            self.kept
+        );
+        rows.start.saturating_sub(self.kept.start)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A pivot of a building's shape (28 inputs, 8 local rows with a tiny
+    /// regularization, 16 edge rows), with a deterministic fill.
+    fn building_pivot() -> (DMatrix<f64>, DMatrix<f64>, DVector<f64>) {
+        let (n, m) = (28, 24);
+        let value = |i: usize, j: usize, s: f64| ((i * 31 + j * 17) as f64 * s).sin();
+        let b = DMatrix::from_fn(n, n, |i, j| value(i, j, 0.37));
+        let a = &b * b.transpose() + DMatrix::identity(n, n);
+        let e = DMatrix::from_fn(m, n, |i, j| {
+            if (i + j) % 3 == 0 {
+                value(i, j, 0.11)
+            } else {
+                0.0
+            }
+        });
+        let d = DVector::from_fn(m, |i, _| if i < 8 { 1e-15 } else { 1e-6 });
+        (a, e, d)
+    }
+
+    #[test]
+    fn the_row_wise_cholesky_solve_is_nalgebras_to_the_bit() {
+        let (a, e, _) = building_pivot();
+        let chol = a.clone().cholesky().expect("positive definite");
+        let mut want = e.transpose();
+        chol.l_dirty().solve_lower_triangular_mut(&mut want);
+        chol.l_dirty()
+            .transpose()
+            .solve_upper_triangular_mut(&mut want);
+        let got = cholesky_solve(&chol, e.transpose());
+        assert_eq!(got, want);
+        // And it solves: Q X = Eᵀ.
+        assert!((&a * &got - e.transpose()).amax() < 1e-9);
+    }
+
+    #[test]
+    fn a_pivot_keeping_some_rows_has_those_columns_of_the_full_one() {
+        let (a, e, d) = building_pivot();
+        let full = Pivot::new(&a, &PivotRows::new(e.clone(), d.clone())).expect("convex");
+        let edge = 8..24;
+        let kept = Pivot::new(&a, &PivotRows::keeping(e, d, edge.clone())).expect("convex");
+        assert_eq!(kept.y_u.ncols(), 16);
+        assert_eq!(kept.rows_block(edge.clone()), full.rows_block(edge.clone()));
+        let forward = (
+            DVector::from_element(28, 0.5),
+            DVector::from_element(24, -0.25),
+        );
+        let q = DVector::from_fn(16, |i, _| i as f64 * 0.1);
+        assert_eq!(
+            kept.substitute(forward.clone(), edge.clone(), &q),
+            full.substitute(forward, edge, &q)
+        );
+    }
+
+    #[test]
+    #[should_panic(expected = "outside the kept rows")]
+    fn a_pivot_refuses_the_columns_it_did_not_keep() {
+        let (a, e, d) = building_pivot();
+        let kept = Pivot::new(&a, &PivotRows::keeping(e, d, 8..24)).expect("convex");
+        let _ = kept.rows_block(0..8);
+    }
+}
