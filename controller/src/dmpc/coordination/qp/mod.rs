@@ -52,8 +52,20 @@ const MAX_FORCED_PER_SYSTEM: usize = 3;
 /// The initial slack of an inequality active at the local solution.
 const T_START: f64 = 0.1;
 
-/// The initial complementarity z t of every inequality.
-const ZT_START: f64 = 1e2;
+/// The initial complementarity z t of every inequality is this × the
+/// largest entry of the buildings' gradients g (at least 1; one scalar
+/// gathered along the tree): an inequality active at the local solution
+/// (slack [`T_START`]) starts with a multiplier as large as that entry,
+/// the size a gradient's multiplier at a bound has. With a fixed z t = 100
+/// instead (g is about 3e5 on `line-100`), the first 8–18 Newton systems
+/// of a QP took steps of 1e-6–1e-2 while the mean z t rose to about 1e4:
+/// 3070 systems over `line-100`, 2127 with this start.
+const ZT_START: f64 = T_START;
+
+/// The interior point has settled once the mean complementarity is this ×
+/// its start (and the step was longer than a half): about 1e-7 on
+/// `line-100`, where the fixed start's 1e-9 × 100 stopped before.
+const ZT_SETTLED: f64 = 1e-12;
 
 /// The fewest buildings whose sweeps run their branches on threads (a
 /// thread costs about 60 µs to start, a building's pivot about as much).
@@ -149,7 +161,8 @@ impl CoupledQp<'_> {
     /// fixed centering (z t → 0.1 μ) instead, the first QP of `line-100`
     /// crawled at step lengths 1e-3–1e-6 to [`MAX_SWEEPS`]; the corrector
     /// costs a quarter more per iteration; with the bound below it took
-    /// 32 % fewer iterations over `line-100` (3070 against 4529).
+    /// 32 % fewer iterations over `line-100` (3070 against 4529), and with
+    /// the start scaled to the gradients ([`ZT_START`]) 2127.
     ///
     /// A direction that moves a building's inputs by more than
     /// [`interior::BLOWUP`] is refused: that building's
@@ -167,7 +180,9 @@ impl CoupledQp<'_> {
             .iter()
             .map(|(_, h)| h.map(|v| v.max(T_START)))
             .collect();
-        let z: Vec<DVector<f64>> = t.iter().map(|t| t.map(|v| ZT_START / v)).collect();
+        let gradient = self.sens.iter().map(|s| s.g.amax()).fold(1.0, f64::max);
+        let zt = ZT_START * gradient;
+        let z: Vec<DVector<f64>> = t.iter().map(|t| t.map(|v| zt / v)).collect();
         let total: usize = data.iter().map(|(_, h)| h.len()).sum();
         let mut point = Interior {
             data: &data,
@@ -229,7 +244,7 @@ impl CoupledQp<'_> {
                 let change = new - &*l;
                 *l += change * alpha;
             }
-            let settled = point.mean_zt() <= 1e-9 * start.max(f64::MIN_POSITIVE) && alpha > 0.5;
+            let settled = point.mean_zt() <= ZT_SETTLED * start && alpha > 0.5;
             if settled || sweeps == MAX_SWEEPS || total == 0 {
                 break;
             }
