@@ -345,6 +345,12 @@ fn run(cli: Cli) -> anyhow::Result<()> {
     }
 }
 
+/// mimalloc instead of the system's allocator: a round of `line-100`
+/// allocates and frees many small matrices on two threads, and glibc's
+/// malloc and free took about a tenth of `dhn run`'s time there.
+#[global_allocator]
+static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
+
 fn main() -> ExitCode {
     match run(Cli::parse()) {
         Ok(()) => ExitCode::SUCCESS,
