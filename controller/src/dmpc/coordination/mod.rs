@@ -90,9 +90,12 @@ impl Coordination {
 }
 
 /// Runs `f` on every item (with its index: an agent, a branch of the
-/// coupled QP's sweep), on up to `threads` threads in contiguous chunks;
-/// the results come back in item order, so they do not depend on the
-/// number of threads.
+/// coupled QP's sweep) on up to `threads` threads, this one among them;
+/// each thread takes the next item not yet taken, so a thread whose items
+/// were quick does not wait for the others' (with contiguous halves the
+/// local steps of `line-100` waited about 8 ms per round). The results
+/// come back in item order, and `f` sees only its item, so they do not
+/// depend on the number of threads or on which thread ran which item.
 pub(super) fn parallel<A: Send, T: Send>(
     items: &mut [A],
     threads: usize,
@@ -103,27 +106,38 @@ pub(super) fn parallel<A: Send, T: Send>(
     if threads == 1 {
         return items.iter_mut().enumerate().map(|(i, a)| f(i, a)).collect();
     }
-    let chunk = n.div_ceil(threads);
-    let f = &f;
-    let run = move |c: usize, part: &mut [A]| {
-        part.iter_mut()
-            .enumerate()
-            .map(|(i, a)| f(c * chunk + i, a))
-            .collect::<Vec<T>>()
-    };
-    std::thread::scope(|scope| {
-        let mut parts = items.chunks_mut(chunk).enumerate();
-        let first = parts.next();
-        // The other chunks on threads of their own, the first on this one.
-        let handles: Vec<_> = parts
-            .map(|(c, part)| scope.spawn(move || run(c, part)))
-            .collect();
-        let mut out = first.map(|(c, part)| run(c, part)).unwrap_or_default();
-        for h in handles {
-            out.extend(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+    let queue = std::sync::Mutex::new(items.iter_mut().enumerate());
+    let work = || {
+        let mut done = Vec::new();
+        loop {
+            // A poisoned lock means another thread panicked: its panic is
+            // resumed below; this thread stops taking items.
+            let next = match queue.lock() {
+                Ok(mut q) => q.next(),
+                Err(_) => None,
+            };
+            let Some((i, a)) = next else { break };
+            done.push((i, f(i, a)));
         }
-        out
-    })
+        done
+    };
+    let mut slots: Vec<Option<T>> = (0..n).map(|_| None).collect();
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (1..threads).map(|_| scope.spawn(work)).collect();
+        let mine = work();
+        for (i, t) in mine {
+            slots[i] = Some(t);
+        }
+        for h in handles {
+            for (i, t) in h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)) {
+                slots[i] = Some(t);
+            }
+        }
+    });
+    slots
+        .into_iter()
+        .map(|t| t.expect("every item is taken once"))
+        .collect()
 }
 
 /// Why the rounds of a time step ended.
