@@ -93,7 +93,7 @@ impl Coordination {
 /// coupled QP's sweep) on up to `threads` threads, this one among them;
 /// each thread takes the next item not yet taken, so a thread whose items
 /// were quick does not wait for the others' (with contiguous halves the
-/// local steps of `line-100` waited about 8 ms per round). The results
+/// local steps and sensitivities of `line-100` waited about 8 ms per call). The results
 /// come back in item order, and `f` sees only its item, so they do not
 /// depend on the number of threads or on which thread ran which item.
 pub(super) fn parallel<A: Send, T: Send>(
@@ -279,5 +279,34 @@ pub trait Coordinator: std::fmt::Debug + Send {
         _max_user_flow_kg_s: f64,
     ) -> f64 {
         1.0
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parallel;
+
+    /// Items of very uneven work on 1, 2 and 3 threads: every item is run
+    /// once, on its own item, and the results come back in item order.
+    #[test]
+    fn parallel_keeps_item_order_whatever_the_threads() {
+        let work = |i: usize, seen: &mut u32| {
+            *seen += 1;
+            // Item 0 is by far the slowest: a contiguous split and a
+            // queue finish the items in different orders.
+            let spin = if i == 0 { 200_000 } else { 100 };
+            (0..spin).fold(i as u64, |acc, k| acc.wrapping_mul(31).wrapping_add(k))
+        };
+        let mut one = vec![0u32; 17];
+        let expected = parallel(&mut one, 1, work);
+        for threads in [2, 3] {
+            let mut seen = vec![0u32; 17];
+            assert_eq!(
+                parallel(&mut seen, threads, work),
+                expected,
+                "{threads} threads"
+            );
+            assert!(seen.iter().all(|&s| s == 1), "{threads} threads: {seen:?}");
+        }
     }
 }
