@@ -15,7 +15,7 @@
 //!    g_i, its mass balances, its bounds and inequalities with their
 //!    distances at y_i, its coupled quantities' rows A_i).
 //! 4. **The coupled step**: the QP of [`super::qp`] (couplings softened by a
-//!    slack with penalty μ ∝ the network's depth, inequalities kept as
+//!    slack with penalty μ ∝ the square of the network's depth, inequalities kept as
 //!    inequalities), solved by an
 //!    interior-point method whose every Newton system is one elimination
 //!    sweep from the leaves to the network's center and one substitution
@@ -56,13 +56,19 @@ pub struct AladinSettings {
     pub proximal_temp: f64,
     /// Proximal weight ρ_ṁ of the flow inputs [cost/(kg/s)²].
     pub proximal_flow: f64,
-    /// The coupled step's slack penalty μ per level of the network's depth
-    /// (μ = this × depth, the longest chain of buildings from a leaf to the
-    /// root: a slack on every edge of a chain softens the coupling D
-    /// times, so μ grows with D to keep the chain as stiff).
-    pub slack_penalty_per_level: f64,
-    /// The slack penalty μ itself, instead of `slack_penalty_per_level` ×
-    /// depth (large: the couplings nearly hard).
+    /// The coupled step's slack penalty μ per squared level of the
+    /// network's depth D, the longest chain of buildings from a leaf to
+    /// the root: μ = this × D². A slack on each of a chain's D edges
+    /// softens the coupling once more, so μ must grow with D; measured,
+    /// grown as D it was too soft on long lines and right on shallow
+    /// trees: `line-100` took 2127 Newton systems over its 151 QPs at
+    /// 3e6 (3e4 D), 1565 at 3e7, 1515 at 7.5e7 (this D²) and 1381 at
+    /// 1e9, while `tree-40` (D = 4) took 2840 at 1.2e5 (this D²) and
+    /// 3683–5800 at 2.4e5–1.2e6.
+    pub slack_penalty_per_depth_squared: f64,
+    /// The slack penalty μ itself, instead of
+    /// `slack_penalty_per_depth_squared` × D² (large: the couplings nearly
+    /// hard).
     pub slack_penalty: Option<f64>,
     /// Stopping: the mismatch and the displacement per coupled temperature
     /// entry \[K\].
@@ -89,7 +95,7 @@ impl Default for AladinSettings {
         AladinSettings {
             proximal_temp: 1e5,
             proximal_flow: 1e5,
-            slack_penalty_per_level: 3e4,
+            slack_penalty_per_depth_squared: 7.5e3,
             slack_penalty: None,
             tolerance_temp_k: 0.005,
             tolerance_flow_kg_s: 0.0025,
@@ -108,7 +114,10 @@ impl AladinSettings {
         for (name, v) in [
             ("proximal_temp", self.proximal_temp),
             ("proximal_flow", self.proximal_flow),
-            ("slack_penalty_per_level", self.slack_penalty_per_level),
+            (
+                "slack_penalty_per_depth_squared",
+                self.slack_penalty_per_depth_squared,
+            ),
             ("tolerance_temp_k", self.tolerance_temp_k),
             ("tolerance_flow_kg_s", self.tolerance_flow_kg_s),
             ("tolerance_dual", self.tolerance_dual),
@@ -177,12 +186,13 @@ impl Aladin {
         }
     }
 
-    /// The coupled step's slack penalty μ: the setting, or its per-level
-    /// value × the network's depth.
+    /// The coupled step's slack penalty μ: the setting, or
+    /// `slack_penalty_per_depth_squared` × the network's depth squared.
     fn slack_penalty(&self) -> f64 {
         self.settings.slack_penalty.unwrap_or_else(|| {
             // Depths are at most a few hundred: the conversion is exact.
-            self.settings.slack_penalty_per_level * self.topology.depth() as f64
+            let depth = self.topology.depth() as f64;
+            self.settings.slack_penalty_per_depth_squared * depth * depth
         })
     }
 
