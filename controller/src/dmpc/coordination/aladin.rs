@@ -61,9 +61,8 @@ pub struct AladinSettings {
     /// the root: μ = this × D². A slack on each of a chain's D edges
     /// softens the coupling once more, so μ must grow with D; measured,
     /// grown as D it was too soft on long lines and right on shallow
-    /// trees: `line-100` took 2127 Newton systems over its 151 QPs at
-    /// 3e6 (3e4 D), 1565 at 3e7, 1515 at 7.5e7 (this D²) and 1381 at
-    /// 1e9, while `tree-40` (D = 4) took 2840 at 1.2e5 (this D²) and
+    /// trees: `line-100` took 2127 Newton systems at 3e6 (3e4 D), 1565
+    /// at 3e7, 1515 at 7.5e7 (this D²) and 1381 at 1e9, while `tree-40` (D = 4) took 2840 at 1.2e5 (this D²) and
     /// 3683–5800 at 2.4e5–1.2e6.
     pub slack_penalty_per_depth_squared: f64,
     /// The slack penalty μ itself, instead of
