@@ -15,8 +15,8 @@
 //!    g_i, its mass balances, its bounds and inequalities with their
 //!    distances at y_i, its coupled quantities' rows A_i).
 //! 4. **The coupled step**: the QP of [`super::qp`] (couplings softened by a
-//!    slack with penalty μ ∝ the square of the network's depth, inequalities kept as
-//!    inequalities), solved by an
+//!    slack with penalty μ ∝ the square of the network's depth,
+//!    inequalities kept as inequalities), solved by an
 //!    interior-point method whose every Newton system is one elimination
 //!    sweep from the leaves to the network's center and one substitution
 //!    sweep back, the center's branches in parallel: a building sends its
@@ -62,8 +62,9 @@ pub struct AladinSettings {
     /// softens the coupling once more, so μ must grow with D; measured,
     /// grown as D it was too soft on long lines and right on shallow
     /// trees: `line-100` took 2127 Newton systems at 3e6 (3e4 D), 1565
-    /// at 3e7, 1515 at 7.5e7 (this D²) and 1381 at 1e9, while `tree-40` (D = 4) took 2840 at 1.2e5 (this D²) and
-    /// 3683–5800 at 2.4e5–1.2e6.
+    /// at 3e7, 1515 at 7.5e7 (this D²) and 1381 at 1e9, while `tree-40`
+    /// (D = 4) took 2840 at 1.2e5 (this D²) and 3683–5800 at
+    /// 2.4e5–1.2e6.
     pub slack_penalty_per_depth_squared: f64,
     /// The slack penalty μ itself, instead of
     /// `slack_penalty_per_depth_squared` × D² (large: the couplings nearly
