@@ -496,3 +496,39 @@ impl Coordinator for Aladin {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn mu(settings: AladinSettings, topology: Topology) -> f64 {
+        Aladin::new(settings, topology, 4).slack_penalty()
+    }
+
+    #[test]
+    fn the_slack_penalty_grows_with_the_square_of_the_depth() {
+        let default = AladinSettings::default();
+        assert_eq!(mu(default, Topology::line(3)), 6.75e4);
+        assert_eq!(mu(default, Topology::line(100)), 7.5e7);
+        // Depth 4 however many buildings: a root, two children, a chain
+        // below the first.
+        let tree =
+            Topology::from_parents(&[None, Some(0), Some(0), Some(1), Some(3)]).expect("a tree");
+        assert_eq!(mu(default, tree), 1.2e5);
+        let fixed = AladinSettings {
+            slack_penalty: Some(1e5),
+            ..default
+        };
+        assert_eq!(mu(fixed, Topology::line(100)), 1e5);
+    }
+
+    #[test]
+    fn the_per_level_setting_of_before_is_refused_by_name() {
+        let old = r#"{"slack_penalty_per_level": 3e4}"#;
+        let err = serde_json::from_str::<AladinSettings>(old).expect_err("an unknown field");
+        assert!(err.to_string().contains("slack_penalty_per_level"), "{err}");
+        let new = r#"{"slack_penalty_per_depth_squared": 1e4}"#;
+        let settings: AladinSettings = serde_json::from_str(new).expect("the setting");
+        assert_eq!(settings.slack_penalty_per_depth_squared, 1e4);
+    }
+}
