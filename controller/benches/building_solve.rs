@@ -1,10 +1,12 @@
 //! One warm-started DecMPC building solve (SPEC §3.2), the paper's
-//! building A in the scarcity scenario after one step.
+//! building A in the scarcity scenario after one step, with its QPs on
+//! Clarabel (DecMPC's default) and on the dense interior point (ALADIN's
+//! local steps' default).
 // A benchmark binary has no API; `criterion_group!` defines an undocumented
 // `pub fn benches` that no doc comment can reach.
 #![allow(missing_docs)]
 
-use controller::nmpc::Sqp;
+use controller::nmpc::{QpSolver, Sqp};
 use controller::{BuildingInstance, DecMpcTuning};
 use criterion::{criterion_group, criterion_main, Criterion};
 use models::Network;
@@ -40,15 +42,19 @@ fn bench_solve(c: &mut Criterion) {
     guess.push(z[19]);
     cold.measured_k = [z[0], z[1], z[2], z[3]];
     cold.initial_guess = Some(guess);
-    let warm = cold;
-    c.bench_function("decmpc building solve (warm)", |b| {
-        b.iter(|| warm.solve(&mut sqp).expect("solves"))
-    });
-    let result = warm.solve(&mut sqp).expect("solves");
-    eprintln!(
-        "warm solve: {:?} after {} SQP iterations",
-        result.sqp.termination, result.sqp.iterations
-    );
+    for (name, solver) in [("clarabel", QpSolver::Clarabel), ("dense", QpSolver::Dense)] {
+        let mut warm = cold.clone();
+        warm.tuning.sqp.qp_solver = solver;
+        let mut sqp = Sqp::new();
+        c.bench_function(&format!("decmpc building solve (warm, {name} QPs)"), |b| {
+            b.iter(|| warm.solve(&mut sqp).expect("solves"))
+        });
+        let result = warm.solve(&mut sqp).expect("solves");
+        eprintln!(
+            "warm solve, {name} QPs: {:?} after {} SQP iterations, {} QP iterations",
+            result.sqp.termination, result.sqp.iterations, result.sqp.qp_iterations
+        );
+    }
 }
 
 criterion_group!(benches, bench_solve);

@@ -1,8 +1,9 @@
 //! The building NMPC on problems recorded from `dhn run
 //! scenarios/paper/decmpc-10h.json --dump-instances` (SPEC §5.2): SQP
-//! reaches its KKT tolerance on every one, and the plan respects its bounds.
+//! reaches its KKT tolerance on every one, and the plan respects its bounds,
+//! with its QPs on Clarabel or on the dense interior point alike.
 
-use controller::nmpc::{Sqp, Termination};
+use controller::nmpc::{QpSolver, Sqp, Termination};
 use controller::BuildingInstance;
 
 fn recorded() -> Vec<(String, BuildingInstance)> {
@@ -57,4 +58,35 @@ fn a_replayed_instance_gives_the_plan_of_the_run() {
     let a = inst.solve(&mut Sqp::new()).expect("solves");
     let b = inst.solve(&mut Sqp::new()).expect("solves");
     assert_eq!(a.sqp.z, b.sqp.z, "{name}");
+}
+
+#[test]
+fn the_dense_qp_solver_reaches_clarabels_plans_on_every_recorded_instance() {
+    let mut dense_iterations = 0;
+    let mut clarabel_iterations = 0;
+    for (name, inst) in recorded() {
+        let clarabel = inst.solve(&mut Sqp::new()).expect("valid instance");
+        let mut dense = inst.clone();
+        dense.tuning.sqp.qp_solver = QpSolver::Dense;
+        let dense = dense.solve(&mut Sqp::new()).expect("valid instance");
+        assert_eq!(dense.sqp.termination, Termination::Converged, "{name}");
+        // The same KKT point to the SQP's tolerance (1e-6 relative): the
+        // plans' temperatures [K] and flows [kg/s] within 1e-5 (they agree to
+        // about 1e-7).
+        for (i, (a, b)) in dense.sqp.z.iter().zip(&clarabel.sqp.z).enumerate() {
+            assert!((a - b).abs() < 1e-5, "{name}: z[{i}] {a} against {b}");
+        }
+        let cost = (dense.sqp.cost - clarabel.sqp.cost).abs();
+        assert!(
+            cost <= 1e-6 * (1.0 + clarabel.sqp.cost.abs()),
+            "{name}: cost off by {cost}"
+        );
+        dense_iterations += dense.sqp.qp_iterations;
+        clarabel_iterations += clarabel.sqp.qp_iterations;
+    }
+    // About as many interior-point iterations as Clarabel's (each far cheaper).
+    assert!(
+        dense_iterations < 2 * clarabel_iterations,
+        "{dense_iterations} against {clarabel_iterations}"
+    );
 }

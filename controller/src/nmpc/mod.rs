@@ -1,6 +1,6 @@
 //! Nonlinear MPC machinery (SPEC §3.1): the horizon NLP of a multi-affine
-//! prediction model, solved by SQP with Clarabel QPs in a condensed or a
-//! sparse layout.
+//! prediction model, solved by SQP with QPs in a condensed or a sparse
+//! layout (on Clarabel, or a dense interior point for the condensed one).
 
 mod blocks;
 mod interior;
@@ -13,7 +13,9 @@ pub(crate) use blocks::reduce_single;
 pub(crate) use interior::pivot::{Pivot, PivotRows};
 pub use problem::{Block, Discretization, Dynamics, Horizon, LinearRow};
 pub use qp::QpError;
-pub use sqp::{NlpMethod, QpLayout, Sqp, SqpResult, SqpSettings, Termination, MAX_SQP_ITERATIONS};
+pub use sqp::{
+    NlpMethod, QpLayout, QpSolver, Sqp, SqpResult, SqpSettings, Termination, MAX_SQP_ITERATIONS,
+};
 
 #[cfg(test)]
 pub(crate) use linearization::{linearize, residual as residual_for_tests};

@@ -2,7 +2,8 @@
 //!
 //! Each iteration linearizes the dynamics at the iterate z̄ with exact
 //! Jacobians and curvature ([`super::linearization`]), solves the QP of
-//! [`super::qp`] on Clarabel (condensed or sparse layout, [`QpLayout`]) for
+//! [`super::qp`] (condensed or sparse layout, [`QpLayout`]; on Clarabel or,
+//! condensed, on a dense interior point: [`QpSolver`]) for
 //! a full step Δ = z_QP − z̄ with multipliers y, and globalizes with a
 //! backtracking (Armijo) line search on the ℓ1 merit function
 //!
@@ -58,6 +59,23 @@ pub enum QpLayout {
     Sparse,
 }
 
+/// Which solver takes the condensed layout's QPs (the sparse layout's are
+/// Clarabel's always).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum QpSolver {
+    /// Clarabel, except in ALADIN's local steps, which take the dense
+    /// interior point (a third less controller time on `line-100`; the
+    /// paper's ADMM, DecMPC and CMPC keep their results to the bit).
+    #[default]
+    Auto,
+    /// Clarabel.
+    Clarabel,
+    /// The dense interior point of `qp::dense`, Clarabel for a QP it does
+    /// not solve (an infeasible or degenerate one).
+    Dense,
+}
+
 /// Settings of the SQP.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -75,6 +93,8 @@ pub struct SqpSettings {
     pub min_step: f64,
     /// The QP layout of the SQP.
     pub qp_layout: QpLayout,
+    /// The condensed layout's QP solver.
+    pub qp_solver: QpSolver,
     /// The method.
     pub method: NlpMethod,
 }
@@ -88,6 +108,7 @@ impl Default for SqpSettings {
             armijo: 1e-4,
             min_step: 1e-6,
             qp_layout: QpLayout::Auto,
+            qp_solver: QpSolver::Auto,
             method: NlpMethod::Auto,
         }
     }
@@ -97,6 +118,16 @@ impl Default for SqpSettings {
 pub const MAX_SQP_ITERATIONS: usize = 10_000;
 
 impl SqpSettings {
+    /// The settings with `solver` where the QP solver is left to `auto`:
+    /// how a caller (ALADIN's local steps) chooses its own default.
+    pub fn with_auto_qp_solver(&self, solver: QpSolver) -> SqpSettings {
+        let qp_solver = match self.qp_solver {
+            QpSolver::Auto => solver,
+            chosen => chosen,
+        };
+        SqpSettings { qp_solver, ..*self }
+    }
+
     /// Checks the settings; errors name the field.
     pub fn validate(&self) -> Result<(), ControllerError> {
         for (name, v) in [
@@ -263,8 +294,10 @@ impl Sqp {
         dynamics: &dyn Dynamics,
         z: &[f64],
         multipliers: &[f64],
-        tolerance: f64,
+        settings: &SqpSettings,
     ) -> Result<QpSolution, QpError> {
+        let tolerance = settings.tolerance;
+        let dense = settings.qp_solver == QpSolver::Dense;
         let nxs = horizon.steps * dynamics.state_count();
         let lin = linearize(horizon, dynamics, z, Some(multipliers));
         let inside = |s: &QpSolution| {
@@ -287,19 +320,17 @@ impl Sqp {
             let qps = &mut self.condensed;
             // The free QP has no rows for the states' bounds: its horizon
             // is the same, its bound rows filtered.
-            let first = qps.free.solve(
-                horizon,
-                &jacobian,
-                &lin.residual,
-                &curvature,
-                z,
-                inputs_only,
-            )?;
+            let linear = condensed::Linear {
+                jacobian: &jacobian,
+                residual: &lin.residual,
+                curvature: &curvature,
+                dense,
+            };
+            let first = qps.free.solve(horizon, &linear, z, inputs_only)?;
             if inside(&first) {
                 return Ok(first);
             }
-            qps.bounded
-                .solve(horizon, &jacobian, &lin.residual, &curvature, z, |_| true)
+            qps.bounded.solve(horizon, &linear, z, |_| true)
         }
     }
 
@@ -352,20 +383,14 @@ impl Sqp {
         let mut iterations = 0;
         while iterations < settings.max_iterations {
             iterations += 1;
-            let solution = match self.step(
-                sparse_layout,
-                horizon,
-                dynamics,
-                &z,
-                &multipliers,
-                settings.tolerance,
-            ) {
-                Ok(s) => s,
-                Err(e) => {
-                    termination = Termination::QpFailed(e);
-                    break;
-                }
-            };
+            let solution =
+                match self.step(sparse_layout, horizon, dynamics, &z, &multipliers, settings) {
+                    Ok(s) => s,
+                    Err(e) => {
+                        termination = Termination::QpFailed(e);
+                        break;
+                    }
+                };
             qp_iterations += solution.iterations;
             let r = residual(horizon, dynamics, &z);
             let coupling = equality_violations(horizon, &coupled, &z);
@@ -474,4 +499,32 @@ fn within_bounds(horizon: &Horizon, z: &[f64], tol: f64) -> bool {
     bound_excess(horizon, z)
         .chain(row_excess(horizon, z))
         .all(|(e, bound)| e <= tol * (1.0 + bound.abs()))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_caller_chooses_the_qp_solver_only_where_the_settings_leave_it_to_auto() {
+        let auto = SqpSettings::default();
+        assert_eq!(auto.qp_solver, QpSolver::Auto);
+        let dense = auto.with_auto_qp_solver(QpSolver::Dense);
+        assert_eq!(
+            dense,
+            SqpSettings {
+                qp_solver: QpSolver::Dense,
+                ..auto
+            }
+        );
+        let clarabel = SqpSettings {
+            qp_solver: QpSolver::Clarabel,
+            ..auto
+        };
+        assert_eq!(clarabel.with_auto_qp_solver(QpSolver::Dense), clarabel);
+        let parsed: SqpSettings =
+            serde_json::from_str(r#"{"qp_solver": "dense"}"#).expect("parses");
+        assert_eq!(parsed.qp_solver, QpSolver::Dense);
+        assert!(serde_json::from_str::<SqpSettings>(r#"{"qp_solver": "fast"}"#).is_err());
+    }
 }

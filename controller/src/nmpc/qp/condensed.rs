@@ -20,7 +20,9 @@
 use clarabel::algebra::CscMatrix;
 use nalgebra::{DMatrix, DVector};
 
-use super::{csc_by_rows, raise_eigenvalues, rows, ClarabelQp, QpError, QpSolution, Workspace};
+use super::{
+    csc_by_rows, dense, raise_eigenvalues, rows, ClarabelQp, QpError, QpSolution, Workspace,
+};
 use crate::nmpc::problem::Horizon;
 
 /// The persistent condensed QP of one horizon structure: dense P (upper
@@ -49,28 +51,44 @@ fn upper_csc(n: usize, value: impl Fn(usize, usize) -> f64) -> CscMatrix<f64> {
     CscMatrix::new(n, n, colptr, rowval, nzval)
 }
 
+/// The linearization at z̄ the QP is built from, and its solver.
+pub(crate) struct Linear<'a> {
+    /// (row, column, value) entries of ∂r/∂z.
+    pub jacobian: &'a [((usize, usize), f64)],
+    /// r(z̄).
+    pub residual: &'a [f64],
+    /// The Lagrangian curvature as (a, b, h) entries (a ≤ b; off-diagonal
+    /// ones count for both triangles).
+    pub curvature: &'a [((usize, usize), f64)],
+    /// The dense interior point first ([`dense`]), Clarabel if it fails;
+    /// Clarabel alone otherwise.
+    pub dense: bool,
+}
+
 impl Qp {
-    /// Solves the QP at z̄. `jacobian` holds (row, column, value) entries of
-    /// ∂r/∂z, `residual` is r(z̄), `curvature` the Lagrangian curvature as
-    /// (a, b, h) entries (a ≤ b; off-diagonal ones count for both
-    /// triangles). `bounded` says which variables' bounds are rows of the
-    /// QP (the others are left free).
+    /// Solves the QP at z̄ of the linearization `linear`. `bounded` says
+    /// which variables' bounds are rows of the QP (the others are left
+    /// free).
     pub fn solve(
         &mut self,
         horizon: &Horizon,
-        jacobian: &[((usize, usize), f64)],
-        residual: &[f64],
-        curvature: &[((usize, usize), f64)],
+        linear: &Linear<'_>,
         z_bar: &[f64],
         bounded: impl Fn(usize) -> bool,
     ) -> Result<QpSolution, QpError> {
+        let Linear {
+            jacobian,
+            residual,
+            curvature,
+            dense,
+        } = *linear;
         let n = horizon.variable_count();
         let nxs = horizon.steps * horizon.state_count();
         let nus = n - nxs;
         // Dense J = [J_x J_u] (states come first in z).
         let mut jx = DMatrix::<f64>::zeros(nxs, nxs);
         let mut ju = DMatrix::<f64>::zeros(nxs, nus);
-        for ((r, c), v) in jacobian {
+        for ((r, c), v) in jacobian.iter() {
             if *c < nxs {
                 jx[(*r, *c)] += v;
             } else {
@@ -123,38 +141,52 @@ impl Qp {
             b[r] = rhs;
         }
         raise_eigenvalues(&mut h_red);
-        let nx = horizon.state_count();
-        let nu = nus / horizon.steps;
-        let row_columns: Vec<Vec<usize>> = all_rows
-            .iter()
-            .map(|row| {
-                let mut cols: Vec<usize> = Vec::new();
-                for (j, _) in &row.terms {
-                    if *j < nxs {
-                        // x_k, k = j / nx + 1, depends on u_0 … u_{k−1}.
-                        cols.extend(0..(j / nx + 1) * nu);
-                    } else {
-                        cols.push(j - nxs);
-                    }
-                }
-                cols.sort_unstable();
-                cols.dedup();
-                cols
-            })
-            .collect();
-        let p = upper_csc(nus, |i, j| h_red[(i, j)]);
-        let a = csc_by_rows(m, nus, &row_columns, |i, j| a_red[(i, j)]);
-        let q: Vec<f64> = g_red.iter().copied().collect();
-        let sol = self.workspace.solve(
-            (nus, equalities, row_columns),
-            &ClarabelQp {
-                p: &p,
-                q: &q,
-                a: &a,
+        let first = dense.then(|| {
+            dense::solve(&dense::DenseQp {
+                p: &h_red,
+                q: &g_red,
+                a: &a_red,
                 b: &b,
                 equalities,
-            },
-        )?;
+            })
+        });
+        let sol = match first {
+            Some(Ok(sol)) => sol,
+            _ => {
+                let nx = horizon.state_count();
+                let nu = nus / horizon.steps;
+                let row_columns: Vec<Vec<usize>> = all_rows
+                    .iter()
+                    .map(|row| {
+                        let mut cols: Vec<usize> = Vec::new();
+                        for (j, _) in &row.terms {
+                            if *j < nxs {
+                                // x_k, k = j / nx + 1, depends on u_0 … u_{k−1}.
+                                cols.extend(0..(j / nx + 1) * nu);
+                            } else {
+                                cols.push(j - nxs);
+                            }
+                        }
+                        cols.sort_unstable();
+                        cols.dedup();
+                        cols
+                    })
+                    .collect();
+                let p = upper_csc(nus, |i, j| h_red[(i, j)]);
+                let a = csc_by_rows(m, nus, &row_columns, |i, j| a_red[(i, j)]);
+                let q: Vec<f64> = g_red.iter().copied().collect();
+                self.workspace.solve(
+                    (nus, equalities, row_columns),
+                    &ClarabelQp {
+                        p: &p,
+                        q: &q,
+                        a: &a,
+                        b: &b,
+                        equalities,
+                    },
+                )?
+            }
+        };
         let du = DVector::from_column_slice(&sol.x);
         let predicted_decrease = -(g_red.dot(&du) + 0.5 * du.dot(&(&h_red * &du)));
         let delta = &t_mat * &du + &t_vec;

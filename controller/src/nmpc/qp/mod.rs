@@ -1,6 +1,7 @@
 //! The SQP's quadratic subproblem at an iterate z̄, in one of two layouts
 //! with the same answer, both solved on Clarabel with a pattern built once
-//! and data updated in place:
+//! and data updated in place (the condensed one, if the settings say so,
+//! on the dense interior point of [`dense`] first):
 //!
 //! * [`condensed`] — the states eliminated through the linearized dynamics,
 //!   the QP dense in the inputs: the fastest for one small building.
@@ -16,6 +17,7 @@
 //! stationarity in the states, J_xᵀ y = −(H Δ + g + Aᵀ λ)_x.
 
 pub(crate) mod condensed;
+mod dense;
 pub(crate) mod sparse;
 
 use clarabel::algebra::CscMatrix;
