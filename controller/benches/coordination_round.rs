@@ -14,7 +14,7 @@
 //! whose residuals meet its rule ends before the coupled step (`sweeps` 0
 //! in the printed round), as the recorded one at 3 buildings does: it
 //! times the local solves and the residuals only. The ones at 10, 30 and
-//! 100 buildings take their coupled step (7, 9 and 12 Newton systems).
+//! 100 buildings take their coupled step (7, 10 and 12 Newton systems).
 // A benchmark binary has no API; `criterion_group!` defines an undocumented
 // `pub fn benches` that no doc comment can reach.
 #![allow(missing_docs)]
