@@ -12,8 +12,9 @@
 //! size; a bound row adds to one diagonal entry) and, with equalities,
 //! their Schur complement A_e H⁻¹ A_eᵀ, and solves them twice: Mehrotra's
 //! predictor and corrector. Clarabel builds and factorizes the sparse KKT
-//! system of inputs and rows instead, and refines its solves: on these
-//! sizes about four times the work.
+//! system of inputs and rows instead, and refines its solves: a warm
+//! building SQP on Clarabel takes 0.84 ms, on this 0.45 ms (the
+//! `building_solve` benchmark), at about as many QP iterations (40, 38).
 //!
 //! The method has no infeasibility certificates: a QP it does not solve to
 //! its tolerances within [`MAX_ITERATIONS`] (an infeasible or degenerate
