@@ -7,12 +7,14 @@ mod interior;
 mod linearization;
 mod problem;
 mod qp;
+mod rows;
 mod sqp;
 
 pub(crate) use blocks::reduce_single;
 pub(crate) use interior::pivot::{Pivot, PivotRows};
 pub use problem::{Block, Discretization, Dynamics, Horizon, LinearRow};
 pub use qp::QpError;
+pub(crate) use rows::SparseRows;
 pub use sqp::{
     NlpMethod, QpLayout, QpSolver, Sqp, SqpResult, SqpSettings, Termination, MAX_SQP_ITERATIONS,
 };

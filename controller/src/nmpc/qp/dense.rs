@@ -23,6 +23,7 @@
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
 use super::{ClarabelSolution, QpError};
+use crate::nmpc::SparseRows;
 
 /// The most iterations before giving the QP to Clarabel.
 const MAX_ITERATIONS: u32 = 60;
@@ -52,65 +53,16 @@ struct Normal {
     schur: Option<(DMatrix<f64>, Cholesky<f64, Dyn>)>,
 }
 
-/// The inequality rows G by their nonzero coefficients (a bound row has
-/// one), with the products the method needs.
-struct Rows {
-    rows: Vec<Vec<(usize, f64)>>,
-    inputs: usize,
-}
-
-impl Rows {
-    fn new(g: &DMatrix<f64>) -> Self {
-        let rows = (0..g.nrows())
-            .map(|r| {
-                g.row(r)
-                    .iter()
-                    .enumerate()
-                    .filter(|(_, v)| **v != 0.0)
-                    .map(|(j, v)| (j, *v))
-                    .collect()
-            })
-            .collect();
-        Rows {
-            rows,
-            inputs: g.ncols(),
-        }
-    }
-
-    /// G x.
-    fn times(&self, x: &DVector<f64>) -> DVector<f64> {
-        DVector::from_iterator(
-            self.rows.len(),
-            self.rows
-                .iter()
-                .map(|row| row.iter().map(|&(j, v)| v * x[j]).sum::<f64>()),
-        )
-    }
-
-    /// Gᵀ v.
-    fn transpose_times(&self, v: &DVector<f64>) -> DVector<f64> {
-        let mut out = DVector::zeros(self.inputs);
-        for (row, vr) in self.rows.iter().zip(v.iter()) {
-            for &(j, g) in row {
-                out[j] += g * vr;
-            }
-        }
-        out
-    }
-}
-
 impl DenseQp<'_> {
     /// Factorizes H = P + Gᵀ W G and the equalities' Schur complement.
-    fn normal(&self, ae: &DMatrix<f64>, g: &Rows, w: &DVector<f64>) -> Result<Normal, QpError> {
+    fn normal(
+        &self,
+        ae: &DMatrix<f64>,
+        g: &SparseRows,
+        w: &DVector<f64>,
+    ) -> Result<Normal, QpError> {
         let mut h = self.p.clone();
-        for (row, wr) in g.rows.iter().zip(w.iter()) {
-            for &(i, gi) in row {
-                let f = wr * gi;
-                for &(j, gj) in row {
-                    h[(i, j)] += f * gj;
-                }
-            }
-        }
+        g.add_weighted_gram(&mut h, w);
         let h = h.cholesky().ok_or(QpError::Numerical)?;
         let schur = if ae.nrows() > 0 {
             let hat = h.solve(&ae.transpose());
@@ -169,7 +121,7 @@ pub(crate) fn solve(qp: &DenseQp<'_>) -> Result<ClarabelSolution, QpError> {
     let mi = qp.a.nrows() - me;
     let ae = qp.a.rows(0, me).into_owned();
     let aet = ae.transpose();
-    let g = Rows::new(&qp.a.rows(me, mi).into_owned());
+    let g = SparseRows::of_matrix(&qp.a.rows(me, mi).into_owned());
     let be = DVector::from_column_slice(&qp.b[..me]);
     let hv = DVector::from_column_slice(&qp.b[me..]);
     // The start (CVXOPT's): the solve with W = I, s = h − Gx and z = −s,
@@ -223,6 +175,11 @@ pub(crate) fn solve(qp: &DenseQp<'_>) -> Result<ClarabelSolution, QpError> {
         if iterations >= MAX_ITERATIONS {
             return Err(QpError::IterationLimit);
         }
+        if mi == 0 {
+            // Without inequalities the start solved the QP; it missed the
+            // tolerances on round-off alone.
+            return Err(QpError::Numerical);
+        }
         iterations += 1;
         let w = z.component_div(&s);
         let normal = qp.normal(&ae, &g, &w)?;
@@ -236,11 +193,6 @@ pub(crate) fn solve(qp: &DenseQp<'_>) -> Result<ClarabelSolution, QpError> {
             let ds = -(r_c + s.component_mul(&dz)).component_div(&z);
             (dx, dy, ds, dz)
         };
-        if mi == 0 {
-            // Without inequalities the start solved the QP; it missed the
-            // tolerances on round-off alone.
-            return Err(QpError::Numerical);
-        }
         let mu = gap / mi as f64;
         let affine = direction(&s.component_mul(&z));
         let alpha_aff = max_step(&s, &affine.2)

@@ -40,7 +40,7 @@ use interior::{blowup, boundary, Direction, Interior};
 
 use super::parallel;
 use crate::dmpc::subproblem::{Coupling, Sensitivity};
-use crate::nmpc::{Pivot, PivotRows};
+use crate::nmpc::{Pivot, PivotRows, SparseRows};
 use models::Topology;
 
 /// The most interior-point iterations (Newton systems) of one QP.
@@ -111,9 +111,8 @@ struct NodeRows {
     r_l: DVector<f64>,
     /// Where its edge rows sit among its rows.
     edge: std::ops::Range<usize>,
-    /// Its inequalities' nonzero coefficients (a row of G is mostly a
-    /// bound: one nonzero).
-    nonzeros: Vec<Vec<(usize, f64)>>,
+    /// Its inequalities G by their nonzero coefficients.
+    inequalities: SparseRows,
 }
 
 /// One solve's solution: every building's inputs and every edge's
@@ -380,16 +379,10 @@ impl CoupledQp<'_> {
 
     /// Building b's pivot block: W + Gᵀ diag(z/t) G + σ I, its
     /// inequalities G eliminated, each term built from the row's nonzeros
-    /// only (`rows.nonzeros`).
+    /// only (`rows.inequalities`).
     fn block(&self, b: usize, rows: &NodeRows, ratios: &DVector<f64>) -> DMatrix<f64> {
         let mut a = self.sens[b].w.clone();
-        for (nonzeros, r) in rows.nonzeros.iter().zip(ratios.iter()) {
-            for &(i, gi) in nonzeros {
-                for &(j, gj) in nonzeros {
-                    a[(i, j)] += r * gi * gj;
-                }
-            }
-        }
+        rows.inequalities.add_weighted_gram(&mut a, ratios);
         for i in 0..a.nrows() {
             a[(i, i)] += self.sigma;
         }
@@ -443,20 +436,12 @@ impl CoupledQp<'_> {
             let target = flat(&self.mismatch[edge]) + flat(&self.duals[edge]) * delta_edge;
             r_l.rows_mut(local, edge_rows).copy_from(&(-target));
         }
-        let nonzeros = s
-            .inequalities
-            .iter()
-            .map(|q| {
-                q.row
-                    .iter()
-                    .copied()
-                    .enumerate()
-                    .filter(|(_, v)| *v != 0.0)
-                    .collect()
-            })
-            .collect();
+        let inequalities = SparseRows::new(
+            s.w.nrows(),
+            s.inequalities.iter().map(|q| q.row.iter().copied()),
+        );
         NodeRows {
-            nonzeros,
+            inequalities,
             rows: PivotRows::keeping(e, d, local..rows),
             r_l,
             edge: local..rows,
