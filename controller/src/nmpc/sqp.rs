@@ -65,7 +65,7 @@ pub enum QpLayout {
 #[serde(rename_all = "snake_case")]
 pub enum QpSolver {
     /// Clarabel, except in ALADIN's local steps, which take the dense
-    /// interior point (a third less controller time on `line-100`; the
+    /// interior point (a sixth less controller time on `line-100`; the
     /// paper's ADMM, DecMPC and CMPC keep their results to the bit).
     #[default]
     Auto,

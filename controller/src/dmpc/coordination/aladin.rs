@@ -266,7 +266,7 @@ impl Coordinator for Aladin {
     ) -> CoordinationReport {
         let n = agents.len();
         // The local steps' QPs on the dense interior point unless the
-        // scenario says otherwise: on `line-100` it took a third off the
+        // scenario says otherwise: on `line-100` it took a sixth off the
         // controller time, ALADIN's results within its tolerances.
         let sqp = &sqp.with_auto_qp_solver(QpSolver::Dense);
         let edges = self.topology.edges().len();
