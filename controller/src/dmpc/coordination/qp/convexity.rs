@@ -28,8 +28,12 @@ const CURVATURE_KEPT: f64 = 0.1;
 /// (paper `dmpc-24h` at 9000 s: the flow residual 1464 → 4456 over 27
 /// rounds). The price: a correction that comes and goes from one system
 /// to the next can keep the interior point from settling until
-/// [`super::MAX_SWEEPS`] (38 of the 446 QPs of the paper's `dmpc-24h`
-/// under ALADIN; 0 of the 140 of `line-100`). Only a building whose
+/// [`super::MAX_SWEEPS`] (with the cap at 100 then: 38 of the 446 QPs of
+/// the paper's `dmpc-24h` under ALADIN; 0 of the 140 of `line-100`).
+/// Keeping the correction and aiming the corrected step at the exact QP
+/// (its right-hand side K Δu, a proximal term) was tried and not kept:
+/// on the trees the exact QP is often unbounded along the corrected
+/// curvature, and that iteration diverges (DEVELOPERS.md). Only a building whose
 /// pivot, accepted without a correction, gave a direction beyond
 /// [`super::interior::BLOWUP`] keeps its curvature correction to the QP's end.
 pub(super) struct Convexity(pub(super) Vec<NodeConvexity>);

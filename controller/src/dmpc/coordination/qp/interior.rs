@@ -16,7 +16,7 @@ const TAU_BOUNDARY: f64 = 0.99;
 /// building, of the type whose neighbours' pivots needed the curvature
 /// correction) gave directions of 1e10–1e34 and multipliers up to 1e31,
 /// their inner neighbours then needed shifts of 1e5–1e7, and 18 of 133
-/// QPs ran to [`super::MAX_SWEEPS`] (8 of 43 over the first 2 h with Mehrotra's
+/// QPs ran to the cap of [`super::MAX_SWEEPS`], then 100 (8 of 43 over the first 2 h with Mehrotra's
 /// corrector alone, 0 with this bound). The directions of the QPs that
 /// settle reached 1e8 at most.
 pub(super) const BLOWUP: f64 = 1e9;

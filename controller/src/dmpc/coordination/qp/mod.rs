@@ -43,8 +43,24 @@ use crate::dmpc::subproblem::{Coupling, Sensitivity};
 use crate::nmpc::{Pivot, PivotRows, SparseRows};
 use models::Topology;
 
-/// The most interior-point iterations (Newton systems) of one QP.
-pub(super) const MAX_SWEEPS: usize = 100;
+/// The most interior-point iterations (Newton systems) of one QP; a QP
+/// that has not settled by then gives its last iterate as the step, and
+/// ALADIN's own acceptance judges it. Most QPs settle within 20 systems.
+/// Those that do not are mostly QPs whose buildings' corrections come and
+/// go ([`Convexity`]), and their later systems hardly move the step: with
+/// a cap of 100, `line-100`'s longest step (the scarcity transition) spent
+/// 100 of its 188 systems in one QP. Measured over the seven validation
+/// runs (`line-10`, `-30`, `-100`, `tree-7`, `-40`, the paper's `dmpc-10h`
+/// and `dmpc-24h` under ALADIN), each run three times with the stopping
+/// tolerance 0.0045, 0.005 and 0.0055 K (a run's Newton systems move by up
+/// to ±40 % with any perturbation), the Newton systems in all at a cap of
+/// 100 / 50 / 40 / 30: `line-100` 4989 / 4508 / 4704 / 4419, `tree-40`
+/// 13252 / 8046 / 8720 / 7971, `dmpc-24h` 21837 / 17208 / 16536 / 15470,
+/// `dmpc-10h` 8679 / 5933 / 5800 / 5088, and fewer or as many on the three
+/// others, with as many rounds at most in a step (`tree-40` 13–18 at 100,
+/// 14–16 at 30). With the oracle, a cap of 30 keeps every criterion of
+/// SPEC §6.3 (README).
+pub(super) const MAX_SWEEPS: usize = 30;
 
 /// The most buildings whose correction one Newton system forces.
 const MAX_FORCED_PER_SYSTEM: usize = 3;
