@@ -54,10 +54,11 @@ struct Normal {
 }
 
 impl DenseQp<'_> {
-    /// Factorizes H = P + Gᵀ W G and the equalities' Schur complement.
+    /// Factorizes H = P + Gᵀ W G and the equalities' Schur complement
+    /// (A_e with its transpose, both built once per QP).
     fn normal(
         &self,
-        ae: &DMatrix<f64>,
+        (ae, aet): (&DMatrix<f64>, &DMatrix<f64>),
         g: &SparseRows,
         w: &DVector<f64>,
     ) -> Result<Normal, QpError> {
@@ -65,7 +66,7 @@ impl DenseQp<'_> {
         g.add_weighted_gram(&mut h, w);
         let h = h.cholesky().ok_or(QpError::Numerical)?;
         let schur = if ae.nrows() > 0 {
-            let hat = h.solve(&ae.transpose());
+            let hat = h.solve(aet);
             let mut s = ae * &hat;
             // A tiny static regularization: dependent equalities stay
             // factorizable.
@@ -110,10 +111,6 @@ fn max_step(v: &DVector<f64>, dv: &DVector<f64>) -> f64 {
         .fold(f64::INFINITY, f64::min)
 }
 
-fn inf_norm(v: &DVector<f64>) -> f64 {
-    v.iter().fold(0.0, |m, x| m.max(x.abs()))
-}
-
 /// Solves `qp`; an error when it does not reach the tolerances (the
 /// caller's cue to hand the QP to Clarabel).
 pub(crate) fn solve(qp: &DenseQp<'_>) -> Result<ClarabelSolution, QpError> {
@@ -126,7 +123,7 @@ pub(crate) fn solve(qp: &DenseQp<'_>) -> Result<ClarabelSolution, QpError> {
     let hv = DVector::from_column_slice(&qp.b[me..]);
     // The start (CVXOPT's): the solve with W = I, s = h − Gx and z = −s,
     // each shifted inside if it is not.
-    let normal = qp.normal(&ae, &g, &DVector::from_element(mi, 1.0))?;
+    let normal = qp.normal((&ae, &aet), &g, &DVector::from_element(mi, 1.0))?;
     let (mut x, mut y) = normal.solve(&ae, &(g.transpose_times(&hv) - qp.q), &be);
     let s_hat = &hv - g.times(&x);
     let shift = |v: DVector<f64>| {
@@ -139,8 +136,8 @@ pub(crate) fn solve(qp: &DenseQp<'_>) -> Result<ClarabelSolution, QpError> {
     };
     let mut s = shift(s_hat.clone());
     let mut z = shift(-s_hat);
-    let b_norm = inf_norm(&be).max(inf_norm(&hv));
-    let q_norm = inf_norm(qp.q);
+    let b_norm = be.amax().max(hv.amax());
+    let q_norm = qp.q.amax();
     let mut iterations = 0;
     loop {
         let px = qp.p * &x;
@@ -151,10 +148,10 @@ pub(crate) fn solve(qp: &DenseQp<'_>) -> Result<ClarabelSolution, QpError> {
         let r_i = g.times(&x) + &s - &hv;
         let gap = s.dot(&z);
         let pobj = 0.5 * x.dot(&px) + qp.q.dot(&x);
-        let feasible_p = inf_norm(&r_e).max(inf_norm(&r_i))
-            <= TOL_FEAS * (1.0 + b_norm + inf_norm(&x) + inf_norm(&s));
-        let feasible_d = inf_norm(&r_d)
-            <= TOL_FEAS * (1.0 + q_norm + inf_norm(&px) + inf_norm(&gtz) + inf_norm(&aty));
+        let feasible_p =
+            r_e.amax().max(r_i.amax()) <= TOL_FEAS * (1.0 + b_norm + x.amax() + s.amax());
+        let feasible_d =
+            r_d.amax() <= TOL_FEAS * (1.0 + q_norm + px.amax() + gtz.amax() + aty.amax());
         let small_gap = gap <= TOL_GAP_ABS || gap <= TOL_GAP_REL * pobj.abs().max(1.0);
         if feasible_p && feasible_d && (mi == 0 || small_gap) {
             if x.iter()
@@ -182,7 +179,7 @@ pub(crate) fn solve(qp: &DenseQp<'_>) -> Result<ClarabelSolution, QpError> {
         }
         iterations += 1;
         let w = z.component_div(&s);
-        let normal = qp.normal(&ae, &g, &w)?;
+        let normal = qp.normal((&ae, &aet), &g, &w)?;
         // The direction for the complementarity target r_c (s∘z → s∘z − r_c):
         // dz = W (G dx + r_i − r_c/z), ds = −(r_c + s∘dz)/z.
         let direction = |r_c: &DVector<f64>| {
