@@ -16,7 +16,7 @@
 //! oracle that tests ADMM: the centralized cost of a DMPC plan and a CMPC
 //! solve started from it.
 
-use models::{Network, Topology};
+use models::Topology;
 use serde::{Deserialize, Serialize};
 
 use crate::building::termination_code;
@@ -25,6 +25,7 @@ use crate::dmpc::{
     LocalData, LocalModel, Side, Snapshot, M_U,
 };
 use crate::error::{check_problem_memory, positive};
+use crate::network::ControlNetwork;
 use crate::nmpc::{Block, Dynamics, Horizon, LinearRow, Sqp, SqpResult, SqpSettings, Termination};
 use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
@@ -126,7 +127,7 @@ impl CentralizedProblem {
     /// The centralized problem of `network` with `tuning` (its ADMM part
     /// unused).
     pub fn new(
-        network: &Network,
+        network: &ControlNetwork,
         sample_time_s: f64,
         tuning: DmpcTuning,
     ) -> Result<Self, ControllerError> {
@@ -134,7 +135,7 @@ impl CentralizedProblem {
         network.validate()?;
         positive("sample_time_s", sample_time_s)?;
         let topology = network.topology()?;
-        let problems: Vec<BuildingProblem> = (0..network.building_count())
+        let problems: Vec<BuildingProblem> = (0..network.node_count())
             .map(|i| BuildingProblem::new(network, &topology, i, sample_time_s, tuning))
             .collect();
         let blocks: Vec<(usize, usize)> = problems
@@ -347,8 +348,10 @@ impl CentralizedProblem {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CmpcInstance {
-    /// The network.
-    pub network: Network,
+    /// The network (a paper network as its file has it is read too: the
+    /// instances written before graphs).
+    #[serde(deserialize_with = "paper_or_control")]
+    pub network: ControlNetwork,
     /// Sampling time T_s \[s\].
     pub sample_time_s: f64,
     /// The tuning (its ADMM part unused).
@@ -357,6 +360,20 @@ pub struct CmpcInstance {
     pub locals: Vec<LocalData>,
     /// The start: every building's plan z = [x_1..x_K, u_0..u_{K−1}].
     pub start: Vec<Vec<f64>>,
+}
+
+/// A network as a [`ControlNetwork`] or in the paper's form.
+fn paper_or_control<'de, D: serde::Deserializer<'de>>(d: D) -> Result<ControlNetwork, D::Error> {
+    #[derive(Deserialize)]
+    #[serde(untagged)]
+    enum Form {
+        Control(ControlNetwork),
+        Paper(models::Network),
+    }
+    Ok(match Form::deserialize(d)? {
+        Form::Control(n) => n,
+        Form::Paper(n) => n.into(),
+    })
 }
 
 impl CmpcInstance {
@@ -393,7 +410,7 @@ impl CmpcInstance {
 /// The centralized controller.
 #[derive(Debug)]
 pub struct Cmpc {
-    network: Network,
+    network: ControlNetwork,
     problem: CentralizedProblem,
     sample_time_s: f64,
     ambient_k: Profile,
@@ -409,13 +426,14 @@ impl Cmpc {
     /// A CMPC for `network` sampled every `sample_time_s` \[s\], with the
     /// same arguments as [`crate::Dmpc::new`] (the ADMM settings unused).
     pub fn new(
-        network: Network,
+        network: impl Into<ControlNetwork>,
         sample_time_s: f64,
         ambient_k: Profile,
         setpoints_k: Vec<Profile>,
         tuning: DmpcTuning,
         initial_producer: (f64, f64),
     ) -> Result<Self, ControllerError> {
+        let network = network.into();
         check_network_controller(
             &network,
             sample_time_s,
@@ -463,8 +481,7 @@ impl Controller for Cmpc {
     fn decide(&mut self, m: &Measurement) -> Result<Decision, ControllerError> {
         let locals = local_data(
             &self.network,
-            self.sample_time_s,
-            self.tuning.horizon_steps,
+            &self.problem.problems,
             &self.ambient_k,
             &self.setpoints_k,
             m,
@@ -478,8 +495,13 @@ impl Controller for Cmpc {
                 .map(|(p, z)| p.shifted(z))
                 .collect(),
             None => {
-                let starts =
-                    cold_starts(&self.problem.topology, &locals, self.producer_applied, 1.0);
+                let starts = cold_starts(
+                    &self.network,
+                    &self.problem.topology,
+                    &locals,
+                    self.producer_applied,
+                    1.0,
+                );
                 problems
                     .iter()
                     .zip(&locals)

@@ -3,18 +3,20 @@
 //! The producer runs in reactive mode inside the plant, so the producer
 //! set-points of the decision are passed through unchanged.
 
-use models::{Network, Segment, StateLayout};
-
 use crate::building::{termination_code, BuildingInstance, DecMpcTuning};
+use crate::check_controller_inputs;
+use crate::dmpc::split_measurement;
+use crate::network::ControlNetwork;
 use crate::nmpc::{Sqp, Termination};
-use crate::{check_controller_inputs, check_measurement};
 use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
 /// The decentralized controller.
 #[derive(Debug)]
 pub struct DecMpc {
-    network: Network,
-    layout: StateLayout,
+    network: ControlNetwork,
+    /// The buildings: their node, their water (with their exchanger's
+    /// friction factor) and their data.
+    buildings: Vec<(usize, models::Water, models::Building)>,
     sample_time_s: f64,
     ambient_k: Profile,
     setpoints_k: Vec<Profile>,
@@ -31,23 +33,39 @@ impl DecMpc {
     /// `producer_set` = (supply temperature \[K\], flow [kg/s]) handed to the
     /// plant unchanged.
     pub fn new(
-        network: Network,
+        network: impl Into<ControlNetwork>,
         sample_time_s: f64,
         ambient_k: Profile,
         setpoints_k: Vec<Profile>,
         tuning: DecMpcTuning,
         producer_set: (f64, f64),
     ) -> Result<Self, ControllerError> {
+        let network = network.into();
         tuning.validate()?;
         check_controller_inputs(&network, sample_time_s, &setpoints_k)?;
-        crate::error::check_problem_memory(
-            &[(4, 1)],
-            tuning.horizon_steps,
-            network.building_count(),
-        )?;
-        let n = network.building_count();
+        let buildings: Vec<_> = network
+            .nodes
+            .iter()
+            .enumerate()
+            .filter_map(|(i, node)| match &node.substation {
+                Some(crate::Substation::Building {
+                    building,
+                    friction_factor,
+                }) => Some((
+                    i,
+                    models::Water {
+                        friction_factor: *friction_factor,
+                        ..network.water
+                    },
+                    (**building).clone(),
+                )),
+                _ => None,
+            })
+            .collect();
+        let n = buildings.len();
+        crate::error::check_problem_memory(&[(4, 1)], tuning.horizon_steps, n)?;
         Ok(DecMpc {
-            layout: network.topology()?.state_layout(),
+            buildings,
             sample_time_s,
             ambient_k,
             setpoints_k,
@@ -85,7 +103,7 @@ impl Controller for DecMpc {
 
     fn diagnostic_names(&self) -> Vec<String> {
         let mut names = Vec::new();
-        for b in &self.network.buildings {
+        for (_, _, b) in &self.buildings {
             for what in ["status", "iterations", "fallback", "cost"] {
                 names.push(format!("{}.{what}", b.name));
             }
@@ -104,28 +122,23 @@ impl Controller for DecMpc {
     }
 
     fn decide(&mut self, m: &Measurement) -> Result<Decision, ControllerError> {
-        check_measurement(m, self.layout.len())?;
+        let measured = split_measurement(&self.network, m)?;
         let k = self.tuning.horizon_steps;
         let t0 = m.time_s;
         let at = |j: usize| t0 + j as f64 * self.sample_time_s;
         let ambient: Vec<f64> = (0..=k).map(|j| self.ambient_k.value_at(at(j))).collect();
-        let mut requests = Vec::with_capacity(self.layout.buildings());
+        let mut requests = Vec::with_capacity(self.buildings.len());
         let mut diagnostics = Vec::new();
         let mut health = DecisionHealth::default();
         self.instances.clear();
-        for i in 0..self.layout.buildings() {
-            let t = |s: Segment| m.temps_k[self.layout.at(i, s)];
+        for (i, (node, water, building)) in self.buildings.iter().enumerate() {
+            let t = &measured[*node];
             let instance = BuildingInstance {
-                water: self.network.water,
-                building: self.network.buildings[i].clone(),
+                water: *water,
+                building: building.clone(),
                 sample_time_s: self.sample_time_s,
-                measured_k: [
-                    t(Segment::S1),
-                    t(Segment::S2),
-                    t(Segment::Building),
-                    t(Segment::S3),
-                ],
-                supply_temp_k: t(Segment::F),
+                measured_k: [t[1], t[2], t[3], t[4]],
+                supply_temp_k: t[0],
                 ambient_k: ambient.clone(),
                 setpoint_k: (1..=k)
                     .map(|j| self.setpoints_k[i].value_at(at(j)))

@@ -20,6 +20,7 @@ mod cmpc;
 mod decmpc;
 pub mod dmpc;
 mod error;
+mod network;
 pub mod nmpc;
 mod open_loop;
 mod profile;
@@ -32,6 +33,10 @@ pub use cmpc::{CentralizedProblem, Cmpc, CmpcInstance, CmpcSolution, OracleGap};
 pub use decmpc::DecMpc;
 pub use dmpc::{AdmmSettings, Dmpc, DmpcTuning};
 pub use error::{problem_bytes, ControllerError, MAX_PROBLEM_BYTES};
+pub use network::{
+    ControlNetwork, ControlNode, DrawForecast, MeasuredState, NodeKind, NodePipes, ReturnOf,
+    Substation,
+};
 pub use open_loop::OpenLoop;
 pub use profile::{Profile, ProfileError};
 
@@ -40,9 +45,10 @@ pub use profile::{Profile, ProfileError};
 pub struct Measurement {
     /// t_k \[s\].
     pub time_s: f64,
-    /// Every plant temperature in [`models::StateLayout`] order \[K\]: per
-    /// building F, S1, S2, b, S3, R; then every leaf's bypass; then the
-    /// producer's supply temperature lag.
+    /// Every plant temperature in [`ControlNetwork::measured`] order \[K\]
+    /// (a paper network's is [`models::StateLayout`]'s): per building F,
+    /// S1, S2, b, S3, R (another node's F, R); then every leaf's bypass;
+    /// then the producer's supply temperature (lag).
     pub temps_k: Vec<f64>,
     /// Supply temperature delivered by the producer \[K\].
     pub supply_temp_k: f64,
@@ -100,13 +106,13 @@ pub struct DecisionHealth {
 /// Checks what every MPC is built from: a valid network, a positive
 /// sampling time and one set-point profile per building.
 pub(crate) fn check_controller_inputs(
-    network: &models::Network,
+    network: &ControlNetwork,
     sample_time_s: f64,
     setpoints_k: &[Profile],
 ) -> Result<(), ControllerError> {
     network.validate()?;
     error::positive("sample_time_s", sample_time_s)?;
-    let n = network.building_count();
+    let n = network.building_nodes().len();
     if setpoints_k.len() == n {
         Ok(())
     } else {

@@ -4,7 +4,7 @@
 //! paper's ADMM and ALADIN, SPEC §6.3).
 
 mod common;
-use common::measure;
+use common::{measure, paper_network};
 
 use std::sync::OnceLock;
 
@@ -12,20 +12,10 @@ use controller::dmpc::{
     AdmmSettings, AladinSettings, Coordination, CoordinationTermination, Snapshot,
 };
 use controller::{CentralizedProblem, Controller, Dmpc, DmpcTuning, Profile};
-use models::{Inputs, Network, Plant, ProducerMode, Segment, Stepper};
+use models::{Inputs, Plant, Segment, Stepper};
 
 const TS: f64 = 900.0;
 const C: f64 = 273.15;
-
-fn paper_network() -> Network {
-    let path = concat!(
-        env!("CARGO_MANIFEST_DIR"),
-        "/../scenarios/networks/paper-3.json"
-    );
-    let mut network = Network::from_file(path.as_ref()).expect("paper network");
-    network.producer.mode = ProducerMode::Setpoint;
-    network
-}
 
 /// What a closed-loop run records.
 struct Run {
@@ -255,8 +245,8 @@ fn cmpc_from_the_aladin_plan_finds_at_most_one_percent_cheaper() {
 
 fn cmpc_finds_at_most_one_percent_cheaper(coordination: Coordination) {
     let run = scarcity(coordination);
-    let oracle =
-        CentralizedProblem::new(&paper_network(), TS, DmpcTuning::default()).expect("problem");
+    let oracle = CentralizedProblem::new(&paper_network().into(), TS, DmpcTuning::default())
+        .expect("problem");
     let settings = controller::nmpc::SqpSettings {
         max_iterations: 100,
         ..Default::default()

@@ -56,12 +56,13 @@ pub use graph::Graph;
 pub use hydraulics::Flows;
 pub use limits::{ParamKind, Range};
 pub use network::{
-    celsius_to_kelvin, kelvin_to_celsius, Building, BuildingPipes, Network, Pipe, Producer,
-    ProducerMode, ReactiveProducer, Water, CELSIUS_OFFSET_K,
+    celsius_to_kelvin, check as check_param, kelvin_to_celsius, Building, BuildingPipes, Network,
+    Pipe, Producer, ProducerMode, ReactiveProducer, Water, CELSIUS_OFFSET_K,
 };
 pub use number::{shortest, Num};
 pub use plant::{
     Inputs, Layout, NodeStates, Plant, Quantities, Saturation, SideStates, MAX_PARCELS,
+    MIN_DEMAND_DELTA_T_K,
 };
 pub use sparse::{SparseMatrix, SparseReport, SparseSettings, SparseStepper};
 pub use step::{StepReport, Stepper};

@@ -138,6 +138,12 @@ pub struct Pipe {
 }
 
 impl Pipe {
+    /// Checks its length, diameter and heat-transfer coefficient against
+    /// their plausible ranges; errors name the field as `<at>.<field>`.
+    pub fn validate(&self, at: &str) -> Result<(), ModelError> {
+        validate_pipe(at, self)
+    }
+
     /// Water volume V = π D² L / 4 \[m³\].
     pub fn volume_m3(&self) -> f64 {
         std::f64::consts::PI * self.diameter_m * self.diameter_m * self.length_m / 4.0
@@ -525,7 +531,9 @@ pub(crate) fn validate_thermal(at: &str, values: [f64; 4]) -> Result<(), ModelEr
 }
 
 /// `value` must lie in the plausible range of its kind.
-pub(crate) fn check(field: &str, value: f64, kind: ParamKind) -> Result<(), ModelError> {
+/// Checks `value` against the plausible range of `kind`; the error names
+/// `field`, the value and the range.
+pub fn check(field: &str, value: f64, kind: ParamKind) -> Result<(), ModelError> {
     let range = kind.range();
     if range.contains(value) {
         Ok(())

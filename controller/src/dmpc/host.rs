@@ -6,35 +6,34 @@
 //! building's moves ([`AgentAnswer`]); [`super::Dmpc`] (the master's side)
 //! turns them into the decision.
 
-use models::hydraulics::max_user_flow_kg_s;
-use models::{Building, Network, Pipe, Topology, Water};
+use models::{Topology, Water};
 use serde::{Deserialize, Serialize};
 
 use super::carrier::{Carrier, Reduce};
 use super::coordination::{CoordinationTermination, Coordinator, SubproblemWork};
-use super::subproblem::{Agent, BuildingProblem, ColdStart, LocalData};
+use super::subproblem::{Agent, BuildingProblem, ColdStart, Known, LocalData};
 use super::tuning::DmpcTuning;
+use crate::network::{ControlNetwork, ControlNode};
 use crate::nmpc::Termination;
 use crate::{ControllerError, Profile};
 
-/// What one building's agent is given of the network (SPEC §8): its own
-/// building with its own pipes, the water, its bypass pipe if it is a
-/// leaf, the producer's limits if it is the root, and the network's shape
-/// (every building's parent, by index: the order of the sweeps). Nothing
-/// of another building's parameters.
+/// What one node's agent is given of the network (SPEC §8): its own node
+/// (a building with its own pipes, its bypass pipe if it is a leaf; a
+/// junction's or a draw's pipe and forecast), the water, the producer's
+/// limits if it is the root, and the network's shape (every node's
+/// parent, by index: the order of the sweeps). Nothing of another node's
+/// parameters.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct AgentData {
-    /// The building's index in the network.
+    /// The node's index in the network.
     pub index: usize,
-    /// Every building's parent (None for the root), by index.
+    /// Every node's parent (None for the root), by index.
     pub parents: Vec<Option<usize>>,
     /// The water's properties.
     pub water: Water,
-    /// The building, its pipes F, S1, S2, S3, R among its data.
-    pub building: Building,
-    /// Its bypass pipe (a leaf only).
-    pub bypass: Option<Pipe>,
+    /// The node: its pipes, its substation, its bypass.
+    pub node: ControlNode,
     /// The producer's limits (the root only).
     pub producer: Option<ProducerLimits>,
 }
@@ -49,30 +48,34 @@ pub struct ProducerLimits {
     pub max_supply_temp_k: f64,
     /// Largest flow [kg/s].
     pub max_flow_kg_s: f64,
+    /// Whether the pump follows the network (`demand` mode): its flow is
+    /// then no set-point and has no rate limit.
+    #[serde(default)]
+    pub follows_network: bool,
 }
 
 impl AgentData {
-    /// Building `index`'s share of `network`.
-    pub fn of(network: &Network, topology: &Topology, index: usize) -> Self {
+    /// Node `index`'s share of `network`.
+    pub fn of(network: &ControlNetwork, topology: &Topology, index: usize) -> Self {
         let p = &network.producer;
         let root = topology.parent(index).is_none();
         AgentData {
             index,
             parents: (0..topology.len()).map(|i| topology.parent(i)).collect(),
             water: network.water,
-            building: network.buildings[index].clone(),
-            bypass: topology.is_leaf(index).then(|| *network.bypass_of(index)),
+            node: network.nodes[index].clone(),
             producer: root.then_some(ProducerLimits {
                 min_supply_temp_k: p.min_supply_temp_k,
                 max_supply_temp_k: p.max_supply_temp_k,
                 max_flow_kg_s: p.max_flow_kg_s,
+                follows_network: network.pump_follows(),
             }),
         }
     }
 
-    /// Its ṁ_U^max [kg/s].
+    /// Its ṁ_U^max [kg/s] (0 but for a building).
     pub fn max_user_flow_kg_s(&self) -> f64 {
-        max_user_flow_kg_s(&self.water, &self.building)
+        self.node.max_user_flow_kg_s(&self.water)
     }
 }
 
@@ -140,11 +143,13 @@ pub struct HostOutcome {
     pub termination: CoordinationTermination,
 }
 
-/// A building's known signals: the ambient temperature and its set-point.
+/// A node's known signals: the ambient temperature, the ground's if the
+/// pipes lose heat to it, and a building's set-point.
 #[derive(Debug, Clone)]
 struct Forecast {
     ambient_k: Profile,
-    setpoint_k: Profile,
+    ground_k: Option<Profile>,
+    setpoint_k: Option<Profile>,
 }
 
 /// The buildings one process runs, with the coordination's state (its
@@ -155,22 +160,23 @@ pub struct Host {
     forecasts: Vec<Forecast>,
     coordinator: Box<dyn Coordinator>,
     tuning: DmpcTuning,
-    sample_time_s: f64,
     threads: usize,
     started: bool,
 }
 
 impl Host {
-    /// Every building of `network` (`setpoints_k` one per building).
+    /// Every node of `network` (`setpoints_k` one per building, in node
+    /// order).
     pub(crate) fn all(
-        network: &Network,
+        network: &ControlNetwork,
         topology: &Topology,
         sample_time_s: f64,
         ambient_k: &Profile,
         setpoints_k: &[Profile],
         tuning: DmpcTuning,
     ) -> Self {
-        let agents = (0..network.building_count())
+        let buildings = network.building_nodes();
+        let agents = (0..network.node_count())
             .map(|i| {
                 let data = AgentData::of(network, topology, i);
                 Agent::new(
@@ -181,16 +187,18 @@ impl Host {
             .collect();
         Host {
             agents,
-            forecasts: setpoints_k
-                .iter()
-                .map(|s| Forecast {
+            forecasts: (0..network.node_count())
+                .map(|i| Forecast {
                     ambient_k: ambient_k.clone(),
-                    setpoint_k: s.clone(),
+                    ground_k: network.ground_k.clone(),
+                    setpoint_k: buildings
+                        .iter()
+                        .position(|&b| b == i)
+                        .map(|j| setpoints_k[j].clone()),
                 })
                 .collect(),
             coordinator: tuning.coordination.build(topology, tuning.horizon_steps),
             tuning,
-            sample_time_s,
             threads: 1,
             started: false,
         }
@@ -219,11 +227,11 @@ impl Host {
             agents: vec![Agent::new(data.index, problem)],
             forecasts: vec![Forecast {
                 ambient_k,
-                setpoint_k,
+                ground_k: None,
+                setpoint_k: Some(setpoint_k),
             }],
             coordinator: tuning.coordination.build(&topology, tuning.horizon_steps),
             tuning,
-            sample_time_s,
             threads: 1,
             started: false,
         })
@@ -246,18 +254,21 @@ impl Host {
     /// The hosted buildings' local data for a step's inputs (in their
     /// order).
     fn locals(&self, inputs: &[AgentInput]) -> Vec<LocalData> {
-        let k = self.tuning.horizon_steps;
         inputs
             .iter()
             .zip(&self.forecasts)
-            .map(|(input, f)| {
-                let at = |j: usize| input.time_s + j as f64 * self.sample_time_s;
-                LocalData {
-                    measured_k: input.measured_k.clone(),
-                    ambient_k: (0..=k).map(|j| f.ambient_k.value_at(at(j))).collect(),
-                    setpoint_k: (1..=k).map(|j| f.setpoint_k.value_at(at(j))).collect(),
-                    producer_applied: input.producer_applied,
-                }
+            .zip(&self.agents)
+            .map(|((input, f), agent)| {
+                agent.problem.local_data(
+                    input.time_s,
+                    input.measured_k.clone(),
+                    Known {
+                        ambient_k: &f.ambient_k,
+                        ground_k: f.ground_k.as_ref(),
+                        setpoint_k: f.setpoint_k.as_ref(),
+                        producer_applied: input.producer_applied,
+                    },
+                )
             })
             .collect()
     }

@@ -22,16 +22,19 @@ pub use coordination::{
 };
 pub use host::{AgentAnswer, AgentData, AgentInput, Host, HostOutcome, ProducerLimits};
 pub use subproblem::{
-    Agent, AgentSolve, Class, ColdStart, Coupling, LocalData, Message, Penalties, Role, Side,
+    Agent, AgentSolve, Class, ColdStart, Coupling, Draw, DrawReturn, LocalData, Message, Penalties,
+    Role, Side,
 };
 pub use tuning::{
     AdmmSettings, Balancing, DmpcTuning, DmpcWeights, DualStep, RateLimits, Stopping,
 };
 
 pub(crate) use subproblem::M_U;
-pub(crate) use subproblem::{BuildingProblem, LocalModel};
+pub(crate) use subproblem::{BuildingProblem, Known, LocalModel};
 
-use models::{Network, Segment, Topology};
+use models::Topology;
+
+use crate::network::{ControlNetwork, NodeKind};
 
 use carrier::InProcess;
 
@@ -50,50 +53,64 @@ pub struct Snapshot {
     pub plans: Vec<Vec<f64>>,
 }
 
-/// The per-building data of a measurement, ambient and set-point profiles
+/// Every node's data of a measurement, ambient and set-point profiles
 /// over the horizon: what the plant's sensors and the forecast give each
-/// building (shared by DMPC and CMPC).
+/// node (shared by DMPC and CMPC). `setpoints_k` are the buildings', in
+/// node order.
 pub(crate) fn local_data(
-    network: &Network,
-    sample_time_s: f64,
-    steps: usize,
+    network: &ControlNetwork,
+    problems: &[BuildingProblem],
     ambient_k: &Profile,
     setpoints_k: &[Profile],
     m: &Measurement,
     producer_applied: (f64, f64),
 ) -> Result<Vec<LocalData>, ControllerError> {
-    let n = network.building_count();
+    let measured = split_measurement(network, m)?;
     let topology = network.topology()?;
-    let layout = topology.state_layout();
-    check_measurement(m, layout.len())?;
-    let at = |j: usize| m.time_s + j as f64 * sample_time_s;
-    let ambient: Vec<f64> = (0..=steps).map(|j| ambient_k.value_at(at(j))).collect();
-    Ok((0..n)
-        .map(|i| {
-            let mut measured: Vec<f64> = Segment::ALL
-                .iter()
-                .map(|s| m.temps_k[layout.at(i, *s)])
-                .collect();
-            if let Some(j) = topology.leaf_index(i) {
-                measured.push(m.temps_k[layout.bypass(j)]);
-            }
-            LocalData {
-                measured_k: measured,
-                ambient_k: ambient.clone(),
-                setpoint_k: (1..=steps)
-                    .map(|j| setpoints_k[i].value_at(at(j)))
-                    .collect(),
-                producer_applied: (i == topology.root()).then_some(producer_applied),
-            }
+    let buildings = network.building_nodes();
+    Ok(measured
+        .into_iter()
+        .enumerate()
+        .map(|(i, measured_k)| {
+            problems[i].local_data(
+                m.time_s,
+                measured_k,
+                Known {
+                    ambient_k,
+                    ground_k: network.ground_k.as_ref(),
+                    setpoint_k: buildings
+                        .iter()
+                        .position(|&b| b == i)
+                        .map(|j| &setpoints_k[j]),
+                    producer_applied: (i == topology.root()).then_some(producer_applied),
+                },
+            )
         })
         .collect())
+}
+
+/// Every node's own measured temperatures, in its state order, from a
+/// measurement in [`ControlNetwork::measured`] order.
+pub(crate) fn split_measurement(
+    network: &ControlNetwork,
+    m: &Measurement,
+) -> Result<Vec<Vec<f64>>, ControllerError> {
+    let order = network.measured()?;
+    check_measurement(m, order.len())?;
+    let mut out = vec![Vec::new(); network.node_count()];
+    for ((node, state), &t) in order.iter().zip(&m.temps_k) {
+        if *state != crate::network::MeasuredState::Producer {
+            out[*node].push(t);
+        }
+    }
+    Ok(out)
 }
 
 /// Checks what DMPC and CMPC are built from: the tuning, the network, the
 /// sampling time, one set-point profile per building and finite initial
 /// producer set-points.
 pub(crate) fn check_network_controller(
-    network: &Network,
+    network: &ControlNetwork,
     sample_time_s: f64,
     tuning: &DmpcTuning,
     setpoints_k: &[Profile],
@@ -103,48 +120,62 @@ pub(crate) fn check_network_controller(
     crate::check_controller_inputs(network, sample_time_s, setpoints_k)?;
     // Every agent keeps its own condensed problem (7 states and inputs at
     // most).
-    check_problem_memory(&[(7, 7)], tuning.horizon_steps, network.building_count())?;
+    check_problem_memory(&[(7, 7)], tuning.horizon_steps, network.node_count())?;
     all_finite(
         "initial_producer",
         &[initial_producer.0, initial_producer.1],
     )
 }
 
-/// The t = 0 guesses of every building (SPEC §3.3): every user
-/// `user_flow_kg_s` (SPEC: 1 kg/s; a building's inflow is that times its
-/// subtree's size), no bypass flow, states held, neighbour temperatures
-/// from the measurements.
+/// The t = 0 guesses of every node (SPEC §3.3): every user
+/// `user_flow_kg_s` (SPEC: 1 kg/s; a node's inflow is that times the
+/// buildings of its subtree, plus what its draws draw first), no bypass
+/// flow, states held, neighbour temperatures from the measurements.
 pub(crate) fn cold_starts(
+    network: &ControlNetwork,
     topology: &Topology,
     locals: &[LocalData],
     producer_applied: (f64, f64),
     user_flow_kg_s: f64,
 ) -> Vec<ColdStart> {
-    let size = |i: usize| user_flow_kg_s * topology.subtree(i).len() as f64;
+    let own = |i: usize| match network.nodes[i].kind() {
+        NodeKind::Building => user_flow_kg_s,
+        _ => locals[i].draw.as_ref().map_or(0.0, |d| d.flow_kg_s[0]),
+    };
+    let size = |i: usize| topology.subtree(i).iter().map(|&j| own(j)).sum::<f64>();
+    // T_F of a node, or T_HP for a source; T_R of a node.
+    let supply_of = |i: usize| match network.nodes[i].kind() {
+        NodeKind::Source => producer_applied.0,
+        _ => locals[i].measured_k[0],
+    };
+    let return_of = |i: usize| {
+        let n = match network.nodes[i].kind() {
+            NodeKind::Building => 6,
+            NodeKind::Junction | NodeKind::Draw => 2,
+            NodeKind::Source => 1,
+        };
+        locals[i].measured_k[n - 1]
+    };
     (0..locals.len())
         .map(|i| ColdStart {
             inflow_kg_s: size(i),
             outflows_kg_s: topology.children(i).iter().map(|&c| size(c)).collect(),
-            inlet_temp_k: topology
-                .parent(i)
-                .map_or(producer_applied.0, |p| locals[p].measured_k[0]),
-            next_temps_k: topology
-                .children(i)
-                .iter()
-                .map(|&c| locals[c].measured_k[5])
-                .collect(),
+            inlet_temp_k: topology.parent(i).map_or(producer_applied.0, supply_of),
+            next_temps_k: topology.children(i).iter().map(|&c| return_of(c)).collect(),
         })
         .collect()
 }
 
-/// The producer set-points (from the root's plan) and valve requests of the
-/// plans' first moves, clamped to their bounds.
+/// The producer set-points (from the root's plan) and the buildings' valve
+/// requests (in node order) of the plans' first moves, clamped to their
+/// bounds.
 pub(crate) fn first_moves(problems: &[&BuildingProblem], plans: &[&[f64]]) -> (f64, f64, Vec<f64>) {
     let root = problems.iter().position(|p| p.role.first).unwrap_or(0);
     let (t_hp, m_hp) = problems[root].producer_move(plans[root]);
     let flows = problems
         .iter()
         .zip(plans)
+        .filter(|(p, _)| p.role.kind == NodeKind::Building)
         .map(|(p, z)| p.user_move(z))
         .collect();
     (t_hp, m_hp, flows)
@@ -196,7 +227,7 @@ pub trait RemoteAgents: std::fmt::Debug + Send {
 /// The distributed controller.
 #[derive(Debug)]
 pub struct Dmpc {
-    network: Network,
+    network: ControlNetwork,
     topology: Topology,
     sample_time_s: f64,
     ambient_k: Profile,
@@ -218,13 +249,14 @@ impl Dmpc {
     /// `initial_producer` = (T_HP \[K\], ṁ_HP [kg/s]) the producer was set to
     /// before t = 0 (the rate limits' first reference).
     pub fn new(
-        network: Network,
+        network: impl Into<ControlNetwork>,
         sample_time_s: f64,
         ambient_k: Profile,
         setpoints_k: Vec<Profile>,
         tuning: DmpcTuning,
         initial_producer: (f64, f64),
     ) -> Result<Self, ControllerError> {
+        let network = network.into();
         check_network_controller(
             &network,
             sample_time_s,
@@ -294,6 +326,11 @@ impl Dmpc {
     /// Whether the agents run in other processes.
     pub fn has_remote_agents(&self) -> bool {
         matches!(self.agents, Agents::Processes(_))
+    }
+
+    /// The network it predicts.
+    pub fn network(&self) -> &ControlNetwork {
+        &self.network
     }
 
     /// What building `index`'s agent is given of the network (SPEC §8).
@@ -368,39 +405,58 @@ impl Dmpc {
         cold: &[usize],
         fresh: &[usize],
     ) -> Result<Vec<AgentInput>, ControllerError> {
-        let locals = local_data(
-            &self.network,
-            self.sample_time_s,
-            0,
-            &self.ambient_k,
-            &self.setpoints_k,
-            m,
-            self.producer_applied,
-        )?;
+        let measured = split_measurement(&self.network, m)?;
+        let root = self.topology.root();
         let starts = if cold.is_empty() {
             Vec::new()
         } else {
-            let max_user = self
-                .network
-                .buildings
+            // What the agents will know (the cold start reads the draws'
+            // forecasts too).
+            let problems: Vec<BuildingProblem> = (0..self.network.node_count())
+                .map(|i| {
+                    BuildingProblem::new(
+                        &self.network,
+                        &self.topology,
+                        i,
+                        self.sample_time_s,
+                        self.tuning,
+                    )
+                })
+                .collect();
+            let locals = local_data(
+                &self.network,
+                &problems,
+                &self.ambient_k,
+                &self.setpoints_k,
+                m,
+                self.producer_applied,
+            )?;
+            let buildings = self.network.building_nodes();
+            let max_user = buildings
                 .iter()
-                .map(|b| models::hydraulics::max_user_flow_kg_s(&self.network.water, b))
+                .map(|&b| self.network.nodes[b].max_user_flow_kg_s(&self.network.water))
                 .fold(f64::INFINITY, f64::min);
             let user_flow = self.coordinator.cold_start_user_flow_kg_s(
                 self.producer_applied.1,
-                locals.len(),
+                buildings.len(),
                 max_user,
             );
-            cold_starts(&self.topology, &locals, self.producer_applied, user_flow)
+            cold_starts(
+                &self.network,
+                &self.topology,
+                &locals,
+                self.producer_applied,
+                user_flow,
+            )
         };
         let t = &self.topology;
-        Ok(locals
+        Ok(measured
             .into_iter()
             .enumerate()
-            .map(|(i, l)| AgentInput {
+            .map(|(i, measured_k)| AgentInput {
                 time_s: m.time_s,
-                measured_k: l.measured_k,
-                producer_applied: l.producer_applied,
+                measured_k,
+                producer_applied: (i == root).then_some(self.producer_applied),
                 cold_start: cold.contains(&i).then(|| starts[i].clone()),
                 fresh_edges: fresh
                     .iter()
@@ -428,9 +484,9 @@ impl Controller for Dmpc {
     fn diagnostic_names(&self) -> Vec<String> {
         let mut names = self.coordinator.diagnostic_names();
         names.extend(["fallback", "plan_cost"].map(str::to_owned));
-        for b in &self.network.buildings {
-            names.push(format!("{}.status", b.name));
-            names.push(format!("{}.sqp_iterations", b.name));
+        for node in &self.network.nodes {
+            names.push(format!("{}.status", node.name));
+            names.push(format!("{}.sqp_iterations", node.name));
         }
         names
     }
@@ -462,7 +518,12 @@ impl Controller for Dmpc {
         let root = self.topology.root();
         let (t_hp, m_hp) = answers[root].producer.unwrap_or(self.producer_applied);
         self.producer_applied = (t_hp, m_hp);
-        let flows = answers.iter().map(|a| a.user_flow_kg_s).collect();
+        let flows = self
+            .network
+            .building_nodes()
+            .into_iter()
+            .map(|b| answers[b].user_flow_kg_s)
+            .collect();
         let plan_cost: f64 = answers.iter().map(|a| a.plan_cost).sum();
         let failed = answers.iter().any(|a| a.fell_back);
         let mut work = SubproblemWork::new(n);

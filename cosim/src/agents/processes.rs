@@ -64,11 +64,13 @@ pub fn with_agent_processes(
             }
         })
         .collect();
-    // A DMPC runs on a paper network only (checked at load).
+    // Agents in processes hold buildings of a paper network: a graph's
+    // junctions and draws have no process of their own yet.
     let Some(network) = scenario.paper() else {
-        return Err(
-            AgentsError::Agent("DMPC needs a network of the paper's form".to_owned()).into(),
-        );
+        return Err(AgentsError::Agent(
+            "agents in processes run on a network in the paper's form (every node a building); on this graph network run DMPC's agents on threads (`agents.mode` \"threads\", the default)".to_owned(),
+        )
+        .into());
     };
     let files = agent_files(
         &dmpc,

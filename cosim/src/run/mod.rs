@@ -351,15 +351,8 @@ fn simulate(
     )?;
     let oracle = match built.dmpc().filter(|_| options.cmpc_gap) {
         Some(dmpc) => Some(
-            CentralizedProblem::new(
-                scenario
-                    .paper()
-                    .ok_or(ControllerError::NoDecision)
-                    .map_err(Failure::Oracle)?,
-                scenario.sample_time_s,
-                *dmpc.tuning(),
-            )
-            .map_err(Failure::Oracle)?,
+            CentralizedProblem::new(dmpc.network(), scenario.sample_time_s, *dmpc.tuning())
+                .map_err(Failure::Oracle)?,
         ),
         None => None,
     };

@@ -497,7 +497,7 @@ fn graph_parts(lookup: &Lookup<'_>, scenario: &Scenario) -> Result<Parts, Failur
         .map(|b| lookup.output(&format!("{b}.Q")))
         .collect::<Result<_, _>>()?;
     Ok(Parts {
-        temps: Vec::new(),
+        temps: graph_temps(lookup, scenario)?,
         starts,
         bypass_flows,
         inputs,
@@ -512,6 +512,49 @@ fn graph_parts(lookup: &Lookup<'_>, scenario: &Scenario) -> Result<Parts, Failur
             node_supply,
         }),
     })
+}
+
+/// The temperatures an MPC measures on a graph network, in
+/// [`controller::ControlNetwork::measured`] order: per node `<n>.T_supply`
+/// (F), a building's `<n>.T_S1` … `<n>.T_S3`, `<n>.pipe.T_return` (R; the
+/// source's `HP.T_return`); the leaves' `<n>.bypass.T`; `HP.T_supply`. None for the open loop, which
+/// measures nothing.
+fn graph_temps(lookup: &Lookup<'_>, scenario: &Scenario) -> Result<Vec<usize>, Failure> {
+    use controller::MeasuredState as M;
+    if matches!(
+        scenario.controller,
+        crate::scenario::ControllerConfig::OpenLoop(_)
+    ) {
+        return Ok(Vec::new());
+    }
+    let unfit = |why: String| Failure::Variable {
+        fmu: lookup.fmu_path.to_owned(),
+        name: "network".to_owned(),
+        expected: why,
+    };
+    let network = scenario
+        .control_network()
+        .map_err(|e| unfit(e.to_string()))?;
+    let order = network.measured().map_err(|e| unfit(e.to_string()))?;
+    order
+        .iter()
+        .map(|&(node, state)| {
+            let n = &network.nodes[node].name;
+            let source = network.nodes[node].kind() == controller::NodeKind::Source;
+            let name = match state {
+                M::R if source => "HP.T_return".to_owned(),
+                M::F => format!("{n}.T_supply"),
+                M::S1 => format!("{n}.T_S1"),
+                M::S2 => format!("{n}.T_S2"),
+                M::Building => format!("{n}.T_b"),
+                M::S3 => format!("{n}.T_S3"),
+                M::R => format!("{n}.pipe.T_return"),
+                M::Bypass => format!("{n}.bypass.T"),
+                M::Producer => "HP.T_supply".to_owned(),
+            };
+            lookup.output(&name)
+        })
+        .collect()
 }
 
 /// Checks that the FMU was built for the scenario's network, before

@@ -220,22 +220,14 @@ impl Scenario {
             self.producer.initial_supply_temp_k,
             self.producer.initial_flow_kg_s,
         );
-        // Checked at load: only the open loop runs on a graph network.
-        let paper = || {
-            self.paper().cloned().ok_or_else(|| ScenarioError::Invalid {
-                file: self.path.clone(),
-                field: "controller.kind".to_owned(),
-                value: "an MPC".to_owned(),
-                expected: "\"open_loop\" on a graph network".to_owned(),
-            })
-        };
+        let network = || self.control_network();
         Ok(match &self.controller {
             ControllerConfig::OpenLoop(open_loop) => {
                 BuiltController::Boxed(Box::new(open_loop.clone()))
             }
             ControllerConfig::DecMpc(tuning) => BuiltController::Boxed(Box::new(
                 DecMpc::new(
-                    paper()?,
+                    network()?,
                     self.sample_time_s,
                     self.ambient_k.clone(),
                     self.setpoints_k.clone(),
@@ -246,7 +238,7 @@ impl Scenario {
             )),
             ControllerConfig::Dmpc(tuning) => BuiltController::Dmpc(Box::new(
                 Dmpc::new(
-                    paper()?,
+                    network()?,
                     self.sample_time_s,
                     self.ambient_k.clone(),
                     self.setpoints_k.clone(),
@@ -257,7 +249,7 @@ impl Scenario {
             )),
             ControllerConfig::Cmpc(tuning) => BuiltController::Boxed(Box::new(
                 Cmpc::new(
-                    paper()?,
+                    network()?,
                     self.sample_time_s,
                     self.ambient_k.clone(),
                     self.setpoints_k.clone(),

@@ -26,8 +26,9 @@ pub(crate) mod steps;
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+use std::sync::Arc;
 
-use ::controller::{OpenLoop, Profile};
+use ::controller::{ControlNetwork, DrawForecast, OpenLoop, Profile, ReturnOf};
 use models::graph::Consumer;
 use models::{AnyNetwork, Graph, Network, Num, ProducerMode, Topology};
 use serde::Deserialize;
@@ -511,13 +512,13 @@ impl Scenario {
                 })
             }
             ControllerSpec::DecMpc(_) | ControllerSpec::Dmpc(_) | ControllerSpec::Cmpc(_)
-                if network.paper().is_none() =>
+                if building_names(&network).is_empty() =>
             {
                 return Err(ScenarioError::Invalid {
                     file: path.to_owned(),
                     field: "controller.kind".to_owned(),
                     value: format!("{:?}", file.controller.kind()),
-                    expected: "\"open_loop\": DecMPC, DMPC and CMPC run on networks in the paper's form (every node a building, SPEC §1, §6.4); this network has junctions or other substations".to_owned(),
+                    expected: "\"open_loop\": DecMPC, DMPC and CMPC control building substations, and this network has none".to_owned(),
                 });
             }
             ControllerSpec::DecMpc(DecMpcSpec { tuning }) => {
@@ -533,14 +534,16 @@ impl Scenario {
                 };
                 controller::check_tuning(path, "sqp.", || tuning.sqp.validate())?;
                 controller::check_tuning(path, "", || tuning.validate())?;
-                // The first building plans the producer's set-points.
-                if producer.mode != ProducerMode::Setpoint {
+                // The first building (a graph's source) plans the producer's
+                // set-points, or its supply temperature when the pump
+                // follows the network.
+                if producer.mode == ProducerMode::Reactive {
                     return Err(ScenarioError::Invalid {
                         file: path.to_owned(),
                         field: "producer.mode".to_owned(),
                         value: format!("{:?}", producer_mode_name(producer.mode)),
                         expected: format!(
-                            "\"setpoint\" for the `{kind}` controller (it plans the producer's supply temperature and flow)"
+                            "\"setpoint\" or \"demand\" for the `{kind}` controller (it plans the producer's supply temperature, and in setpoint mode its flow)"
                         ),
                     });
                 }
@@ -606,6 +609,43 @@ impl Scenario {
     /// The network in the paper's form, if it has that form.
     pub fn paper(&self) -> Option<&Network> {
         self.network.paper()
+    }
+
+    /// The network as the controllers predict it: the paper's form, or the
+    /// graph with the consumers' profiles as perfect forecasts of what they
+    /// draw and the ground the pipes lose heat to.
+    pub fn control_network(&self) -> Result<ControlNetwork, ScenarioError> {
+        if let Some(network) = self.paper() {
+            return Ok(network.clone().into());
+        }
+        let draws: Vec<(String, DrawForecast)> = self
+            .consumers
+            .iter()
+            .map(|c| {
+                let forecast = match &c.input {
+                    ConsumerInput::Demand { heat_w, rule } => DrawForecast::Demand(
+                        Arc::clone(heat_w),
+                        rule.map(|r| match r {
+                            ReturnRule::DeltaT(dt) => ReturnOf::DeltaT(dt),
+                            ReturnRule::Fixed(t) => ReturnOf::Fixed(t),
+                        }),
+                    ),
+                    ConsumerInput::Flow {
+                        flow_kg_s,
+                        return_k,
+                    } => DrawForecast::Flow(Arc::clone(flow_kg_s), Arc::clone(return_k)),
+                };
+                (c.name.clone(), forecast)
+            })
+            .collect();
+        ControlNetwork::from_graph(&self.graph, &draws, self.ground_k.clone()).map_err(|why| {
+            ScenarioError::Invalid {
+                file: self.network_path.clone(),
+                field: "network".to_owned(),
+                value: why.to_string(),
+                expected: "a network the controllers can predict".to_owned(),
+            }
+        })
     }
 
     /// Who feeds whom among the buildings of a network in the paper's form.

@@ -196,7 +196,23 @@ impl Aladin {
             self.settings.slack_penalty_per_depth_squared * depth * depth
         })
     }
+}
 
+/// The slack penalty at which the coupled step's slack, ‖λ‖/μ per class
+/// (the slack of a softened coupling is its multiplier over μ), is at most
+/// a tenth of the stopping tolerance `eps`. Where a scarce producer makes
+/// the flows' multipliers large (DESTEST-16 with the paper's buildings:
+/// ‖λ_ṁ‖ ≈ 1e5), the depth rule's μ (3.7e5 there) left a slack of about
+/// 0.2 kg/s and the rounds crept (30 rounds, unconverged); with this floor
+/// they stop in 4–6.
+fn exact_enough(lambda: [f64; 2], eps: [f64; 2]) -> f64 {
+    (0..2)
+        .map(|c| 10.0 * lambda[c] / eps[c])
+        .filter(|m| m.is_finite())
+        .fold(0.0, f64::max)
+}
+
+impl Aladin {
     /// Every edge's mismatch r = x_u − x_d of the agents' plans: each
     /// building sends its copies on each of its edges to the neighbour
     /// there and takes the neighbour's (the entries of edges without a
@@ -558,7 +574,7 @@ impl Coordinator for Aladin {
                 sens: &sens,
                 mismatch: &mismatch,
                 duals: &self.duals,
-                slack_penalty: self.slack_penalty(),
+                slack_penalty: self.slack_penalty().max(exact_enough(lambda, eps)),
                 sigma,
                 steps,
                 threads,

@@ -38,8 +38,8 @@ pub(crate) use agent::Inequality;
 pub use agent::{Agent, AgentSolve};
 pub(crate) use agent::{Sensitivity, Solution};
 pub use coupling::{Class, Coupling, Message, Penalties, Side};
-pub(crate) use problem::{BuildingProblem, LocalModel, M_U};
-pub use problem::{ColdStart, LocalData, Role};
+pub(crate) use problem::{BuildingProblem, Known, LocalModel, M_U};
+pub use problem::{ColdStart, Draw, DrawReturn, LocalData, Role};
 #[cfg(test)]
 pub(crate) use problem::{M_F, T_IN};
 

@@ -3,25 +3,29 @@
 //! coupling terms.
 
 use models::thermal::{Inflow, Volume};
-use models::{
-    Building, BuildingCoefficients, BuildingFlows, Network, SegmentTemps, Topology, Water,
-};
+use models::{BuildingCoefficients, BuildingFlows, SegmentTemps, Topology, Water};
 use serde::{Deserialize, Serialize};
+
+use crate::network::{ControlNetwork, ControlNode, NodeKind, ReturnOf, Substation};
 
 use super::coupling::{add_quadratic, Coupling, Message, Penalties, Side};
 use crate::dmpc::host::{AgentData, ProducerLimits};
 use crate::dmpc::tuning::DmpcTuning;
 use crate::error::{all_finite, ControllerError};
 use crate::nmpc::{Dynamics, Horizon, LinearRow};
+use crate::Profile;
 
-/// State indices.
+/// The residence time of a source's return header at the producer's full
+/// flow \[s\].
+const SOURCE_HEADER_S: f64 = 60.0;
+
+/// State indices (of a building; another node has T_F, T_R, a source T_R).
 pub(crate) const F: usize = 0;
 const S1: usize = 1;
 const B_MASS: usize = 3;
 const S3: usize = 4;
+#[cfg(test)]
 pub(crate) const R: usize = 5;
-/// T_B of the last building.
-const BYPASS: usize = 6;
 /// Input indices.
 pub(crate) const M_U: usize = 0;
 pub(crate) const T_IN: usize = 1;
@@ -31,17 +35,23 @@ pub(crate) const M_R: usize = 4;
 pub(crate) const M_NEXT: usize = 5;
 pub(crate) const T_NEXT: usize = 6;
 
-/// A building's place in the network, derived from the topology.
+/// A node's place in the network, derived from the topology, and its
+/// kind.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub struct Role {
     /// The root, next to the producer: T_in, ṁ_F are the producer's
     /// set-points.
     pub first: bool,
-    /// A leaf: owns a bypass; ṁ_next = ṁ_O = ṁ_B, T_next = T_B.
+    /// A leaf: ṁ_next = ṁ_O = ṁ_B, T_next = T_B (its bypass's; ṁ_B = 0
+    /// without one).
     pub last: bool,
     /// Its children (0 for a leaf, 1 on a line): one edge each, with its
     /// own ṁ_O, ṁ_next and T_next.
     pub children: usize,
+    /// What the node is.
+    pub kind: NodeKind,
+    /// Whether it owns a bypass (a leaf of the paper's always does).
+    pub bypass: bool,
 }
 
 impl Role {
@@ -52,16 +62,49 @@ impl Role {
             first: index == 0,
             last,
             children: usize::from(!last),
+            kind: NodeKind::Building,
+            bypass: last,
         }
     }
 
     /// The role of building `index` in a tree.
     pub fn in_tree(topology: &Topology, index: usize) -> Self {
+        let last = topology.is_leaf(index);
         Role {
             first: topology.parent(index).is_none(),
-            last: topology.is_leaf(index),
+            last,
             children: topology.children(index).len(),
+            kind: NodeKind::Building,
+            bypass: last,
         }
+    }
+
+    /// The role of `node`, node `index` of `topology`.
+    pub fn of_node(topology: &Topology, index: usize, node: &ControlNode) -> Self {
+        Role {
+            kind: node.kind(),
+            bypass: node.bypass.is_some() && topology.is_leaf(index),
+            ..Role::in_tree(topology, index)
+        }
+    }
+
+    /// The states of its own node (without the bypass).
+    fn node_states(self) -> usize {
+        match self.kind {
+            NodeKind::Building => 6,
+            NodeKind::Junction | NodeKind::Draw => 2,
+            NodeKind::Source => 1,
+        }
+    }
+
+    /// State index of T_R (a source's: the return reaching the producer).
+    pub(crate) fn return_state(self) -> usize {
+        self.node_states() - 1
+    }
+
+    /// State index of T_B (a leaf with a bypass).
+    fn bypass_state(self) -> usize {
+        self.node_states()
     }
 
     /// The flows leaving its supply node besides its own user's: one per
@@ -107,11 +150,7 @@ impl Role {
 
     /// Number of states.
     pub fn state_count(self) -> usize {
-        if self.last {
-            7
-        } else {
-            6
-        }
+        self.node_states() + usize::from(self.bypass)
     }
 
     /// Number of inputs.
@@ -129,14 +168,53 @@ impl Role {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct LocalData {
-    /// Measured T_F, T_S1, T_S2, T_b, T_S3, T_R (+ T_B for the last) \[K\].
+    /// Measured T_F, T_S1, T_S2, T_b, T_S3, T_R (+ T_B for the last) \[K\]
+    /// (another node's T_F, T_R; a source's nothing).
     pub measured_k: Vec<f64>,
     /// T_amb(t_0 + k T_s), k = 0..=K \[K\].
     pub ambient_k: Vec<f64>,
-    /// T_set(t_0 + k T_s), k = 1..=K \[K\].
+    /// T_set(t_0 + k T_s), k = 1..=K \[K\] (a building's; none for
+    /// another node).
     pub setpoint_k: Vec<f64>,
     /// The producer's set-points applied over the previous interval
     /// (T_HP \[K\], ṁ_HP [kg/s]): the first building's rate limits.
+    pub producer_applied: Option<(f64, f64)>,
+    /// The pipes' surroundings T_g(t_0 + k T_s), k = 0..=K \[K\], if not
+    /// the ambient (a graph's ground).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ground_k: Option<Vec<f64>>,
+    /// What a demand or flow substation draws over interval k, k = 0..K−1,
+    /// and the temperature it returns.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub draw: Option<Draw>,
+}
+
+/// An uncontrolled substation's forecast over the horizon.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Draw {
+    /// ṁ over interval k [kg/s].
+    pub flow_kg_s: Vec<f64>,
+    /// What it returns.
+    pub returns: DrawReturn,
+}
+
+/// The temperature an uncontrolled substation returns.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum DrawReturn {
+    /// Its supply temperature T_F less ΔT \[K\].
+    BelowSupply(f64),
+    /// This temperature over interval k \[K\].
+    At(Vec<f64>),
+}
+
+/// The known signals a node's [`BuildingProblem::local_data`] reads.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct Known<'a> {
+    pub ambient_k: &'a Profile,
+    pub ground_k: Option<&'a Profile>,
+    pub setpoint_k: Option<&'a Profile>,
     pub producer_applied: Option<(f64, f64)>,
 }
 
@@ -156,15 +234,20 @@ pub struct ColdStart {
     pub next_temps_k: Vec<f64>,
 }
 
-/// The prediction model of one building: §1.3 for its own segments, the
+/// The prediction model of one node: §1.3 for its own segments, the
 /// coupling copies as inputs.
 #[derive(Debug, Clone)]
 pub(crate) struct LocalModel {
     role: Role,
+    /// A building's segments (another node's F and R are `supply`, `ret`).
     coefficients: BuildingCoefficients,
     bypass: Volume,
     specific_heat: f64,
     ambient_k: Vec<f64>,
+    /// The pipes' surroundings, if not the ambient.
+    ground_k: Option<Vec<f64>>,
+    /// A draw's return temperature.
+    returns: Option<DrawReturn>,
 }
 
 impl Dynamics for LocalModel {
@@ -178,27 +261,33 @@ impl Dynamics for LocalModel {
 
     fn rate(&self, k: usize, x: &[f64], u: &[f64], dx: &mut [f64]) {
         let amb = self.ambient_k[k];
+        let ground = self.ground_k.as_ref().map_or(amb, |g| g[k]);
         let inflow = |m: f64, t: f64| Inflow {
             mass_flow_kg_s: m,
             temp_k: t,
         };
+        let role = self.role;
+        let r = role.return_state();
+        let building = role.kind == NodeKind::Building;
+        let source = role.kind == NodeKind::Source;
         let temps = SegmentTemps {
-            supply_k: x[F],
-            service_supply_k: x[S1],
-            exchanger_k: x[2],
-            building_k: x[B_MASS],
-            service_return_k: x[S3],
-            return_k: x[R],
+            supply_k: if source { 0.0 } else { x[F] },
+            service_supply_k: if building { x[S1] } else { 0.0 },
+            exchanger_k: if building { x[2] } else { 0.0 },
+            building_k: if building { x[B_MASS] } else { 0.0 },
+            service_return_k: if building { x[S3] } else { 0.0 },
+            return_k: x[r],
         };
         // The streams into R: the bypass, or every child's return (held
         // on the stack for up to INLINE_CHILDREN children).
         const INLINE_CHILDREN: usize = 8;
-        let role = self.role;
         let mut inline = [inflow(0.0, 0.0); INLINE_CHILDREN];
         let many: Vec<Inflow>;
-        let returns: &[Inflow] = if role.last {
-            inline[0] = inflow(u[M_O], x[BYPASS]);
+        let returns: &[Inflow] = if role.last && role.bypass {
+            inline[0] = inflow(u[M_O], x[role.bypass_state()]);
             &inline[..1]
+        } else if role.last {
+            &inline[..0]
         } else if role.children <= INLINE_CHILDREN {
             for (j, slot) in inline.iter_mut().take(role.children).enumerate() {
                 *slot = inflow(u[role.next_flow(j)], u[role.next_temp(j)]);
@@ -217,45 +306,113 @@ impl Dynamics for LocalModel {
             inlet: inflow(u[M_F], u[T_IN]),
             returns,
         };
-        let rates = self
-            .coefficients
-            .rates(self.specific_heat, &temps, &flows, amb)
-            .as_array();
-        dx[..6].copy_from_slice(&rates);
-        if self.role.last {
+        let cp = self.specific_heat;
+        let c = &self.coefficients;
+        if source {
+            // The return header: the children's returns mixed.
+            dx[r] = c.ret.rate(cp, returns, u[M_R], x[r], ground);
+        } else if building {
+            let rates = c.rates(cp, &temps, &flows, amb).as_array();
+            dx[..6].copy_from_slice(&rates);
+            if self.ground_k.is_some() {
+                // The mains lose heat to the ground, the building's own
+                // segments to the ambient.
+                let s3_out = inflow(u[M_U], x[S3]);
+                dx[F] = c.supply.rate(cp, &[flows.inlet], u[M_F], x[F], ground);
+                dx[r] = c.ret.rate(
+                    cp,
+                    std::iter::once(&s3_out).chain(returns),
+                    u[M_R],
+                    x[r],
+                    ground,
+                );
+            }
+        } else {
+            let own = match &self.returns {
+                Some(DrawReturn::BelowSupply(dt)) => Some(inflow(u[M_U], x[F] - dt)),
+                Some(DrawReturn::At(t)) => Some(inflow(u[M_U], t[k])),
+                None => None,
+            };
+            dx[F] = c.supply.rate(cp, &[flows.inlet], u[M_F], x[F], ground);
+            dx[r] = c
+                .ret
+                .rate(cp, own.iter().chain(returns), u[M_R], x[r], ground);
+        }
+        if role.bypass {
             let m_b = u[M_O];
-            dx[BYPASS] = self.bypass.rate(
-                self.specific_heat,
-                &[inflow(m_b, x[F])],
-                m_b,
-                x[BYPASS],
-                amb,
-            );
+            let b = role.bypass_state();
+            dx[b] = self
+                .bypass
+                .rate(cp, &[inflow(m_b, x[F])], m_b, x[b], ground);
         }
     }
 }
 
-/// One building's problem data: its own building, its role, the tuning;
-/// for the first the producer's bounds, for the last the bypass pipe.
+/// One node's problem data: its own segments, its role, the tuning; for
+/// the first the producer's bounds, for a leaf its bypass pipe, for a
+/// draw its forecast.
 #[derive(Debug, Clone)]
 pub(crate) struct BuildingProblem {
     pub role: Role,
+    /// The node's name (errors name it).
+    name: String,
     water: Water,
-    building: Building,
+    coefficients: BuildingCoefficients,
     bypass: Volume,
+    /// A draw's substation (its forecast).
+    substation: Option<Substation>,
     max_user_flow_kg_s: f64,
     producer_temp_k: (f64, f64),
     producer_max_flow_kg_s: f64,
+    /// The pump follows the network: no rate limit on the producer's flow.
+    pump_follows: bool,
     sample_time_s: f64,
     tuning: DmpcTuning,
 }
 
+/// The volumes of a node that is not a building: its F and R, nothing else;
+/// a source's return header (one minute of the producer's full flow,
+/// without loss: it gives the source a state and changes nothing else).
+fn pipe_coefficients(
+    water: &Water,
+    node: &ControlNode,
+    producer: Option<&ProducerLimits>,
+) -> BuildingCoefficients {
+    let none = Volume {
+        heat_capacity_j_k: 0.0,
+        conductance_w_k: 0.0,
+    };
+    let header = Volume {
+        heat_capacity_j_k: water.specific_heat_j_kg_k
+            * producer.map_or(1.0, |p| p.max_flow_kg_s)
+            * SOURCE_HEADER_S,
+        conductance_w_k: 0.0,
+    };
+    let (supply, ret) = node.pipes.map_or((none, header), |p| {
+        (
+            Volume::of_pipe(water, &p.supply),
+            Volume::of_pipe(water, &p.ret),
+        )
+    });
+    BuildingCoefficients {
+        supply,
+        service_supply: none,
+        exchanger: none,
+        mass: models::thermal::ThermalMass {
+            heat_capacity_j_k: 0.0,
+            envelope_conductance_w_k: 0.0,
+        },
+        service_return: none,
+        ret,
+    }
+}
+
 impl BuildingProblem {
-    /// Building `index` of `network`, placed by `topology` (the network is
-    /// read once here; the problem keeps only what the building owns:
+    /// Node `index` of `network`, placed by `topology` (the network is
+    /// read once here; the problem keeps only what the node owns:
     /// [`AgentData::of`]).
     pub fn new(
-        network: &Network,
+        network: &ControlNetwork,
         topology: &Topology,
         index: usize,
         sample_time_s: f64,
@@ -282,38 +439,50 @@ impl BuildingProblem {
         )
     }
 
-    /// Building `data.index` from its own data, placed by `topology`.
+    /// Node `data.index` from its own data, placed by `topology`.
     pub fn from_data(
         data: &AgentData,
         topology: &Topology,
         sample_time_s: f64,
         tuning: DmpcTuning,
     ) -> Self {
-        let role = Role::in_tree(topology, data.index);
-        let building = data.building.clone();
+        let node = &data.node;
+        let role = Role::of_node(topology, data.index, node);
         let producer = data.producer.unwrap_or(ProducerLimits {
             min_supply_temp_k: f64::NAN,
             max_supply_temp_k: f64::NAN,
             max_flow_kg_s: f64::NAN,
+            follows_network: false,
         });
+        let coefficients = match node.building() {
+            Some(b) => BuildingCoefficients::new(&data.water, b),
+            None => pipe_coefficients(&data.water, node, data.producer.as_ref()),
+        };
+        let bypass = node
+            .bypass
+            .as_ref()
+            .or(node.pipes.as_ref().map(|p| &p.supply));
         BuildingProblem {
             role,
+            name: node.name.clone(),
             water: data.water,
-            max_user_flow_kg_s: data.max_user_flow_kg_s(),
+            max_user_flow_kg_s: node.max_user_flow_kg_s(&data.water),
             // Only a leaf's model has a bypass; another's is never read.
-            bypass: Volume::of_pipe(
-                &data.water,
-                data.bypass.as_ref().unwrap_or(&building.pipes.supply),
-            ),
-            building,
+            bypass: bypass.map_or(coefficients.supply, |p| Volume::of_pipe(&data.water, p)),
+            coefficients,
+            substation: match node.substation {
+                Some(Substation::Building { .. }) | None => None,
+                Some(ref s) => Some(s.clone()),
+            },
             producer_temp_k: (producer.min_supply_temp_k, producer.max_supply_temp_k),
             producer_max_flow_kg_s: producer.max_flow_kg_s,
+            pump_follows: producer.follows_network,
             sample_time_s,
             tuning,
         }
     }
 
-    /// ṁ_U^max [kg/s].
+    /// ṁ_U^max [kg/s] (0 but for a building).
     pub fn max_user_flow_kg_s(&self) -> f64 {
         self.max_user_flow_kg_s
     }
@@ -332,10 +501,75 @@ impl BuildingProblem {
         self.tuning.horizon_steps
     }
 
-    /// Checks that `local` fits this building.
+    /// What the node knows at `t0_s` (SPEC §3): its measurement `measured_k`,
+    /// the ambient (and the pipes' ground) over its horizon, its set-point
+    /// if it is a building, its forecast if it draws, and for the root the
+    /// producer's applied set-points.
+    pub fn local_data(&self, t0_s: f64, measured_k: Vec<f64>, known: Known<'_>) -> LocalData {
+        let k = self.steps();
+        let at = |j: usize| t0_s + j as f64 * self.sample_time_s;
+        let over = |p: &Profile, range: std::ops::Range<usize>| -> Vec<f64> {
+            range.map(|j| p.value_at(at(j))).collect()
+        };
+        let cp = self.water.specific_heat_j_kg_k;
+        let draw = match &self.substation {
+            Some(Substation::Demand {
+                heat_w,
+                rule,
+                max_flow_kg_s,
+            }) => {
+                let supply_k = measured_k.get(F).copied().unwrap_or(f64::NAN);
+                let (dt, returns) = match *rule {
+                    ReturnOf::DeltaT(dt) => (dt, DrawReturn::BelowSupply(dt)),
+                    ReturnOf::Fixed(t) => (supply_k - t, DrawReturn::At(vec![t; k])),
+                };
+                let flow = |q: f64| {
+                    let m = if dt < models::MIN_DEMAND_DELTA_T_K {
+                        *max_flow_kg_s
+                    } else {
+                        q / (cp * dt)
+                    };
+                    m.clamp(0.0, *max_flow_kg_s)
+                };
+                Some(Draw {
+                    flow_kg_s: over(heat_w, 0..k).into_iter().map(flow).collect(),
+                    returns,
+                })
+            }
+            Some(Substation::Flow {
+                flow_kg_s,
+                return_k,
+            }) => Some(Draw {
+                flow_kg_s: over(flow_kg_s, 0..k)
+                    .into_iter()
+                    .map(|m| m.max(0.0))
+                    .collect(),
+                returns: DrawReturn::At(over(return_k, 0..k)),
+            }),
+            _ => None,
+        };
+        LocalData {
+            measured_k,
+            ambient_k: over(known.ambient_k, 0..k + 1),
+            setpoint_k: if self.role.kind == NodeKind::Building {
+                known
+                    .setpoint_k
+                    .map_or_else(Vec::new, |p| over(p, 1..k + 1))
+            } else {
+                Vec::new()
+            },
+            producer_applied: known.producer_applied,
+            ground_k: known.ground_k.map(|g| over(g, 0..k + 1)),
+            draw,
+        }
+    }
+
+    /// Checks that `local` fits this node.
     pub fn check(&self, local: &LocalData) -> Result<(), ControllerError> {
         let k = self.steps();
-        let within = |e: ControllerError| e.within(&self.building.name);
+        let within = |e: ControllerError| e.within(&self.name);
+        let building = self.role.kind == NodeKind::Building;
+        let draws = self.role.kind == NodeKind::Draw;
         let sizes = [
             (
                 "measured temperatures",
@@ -343,7 +577,21 @@ impl BuildingProblem {
                 self.role.state_count(),
             ),
             ("ambient values", local.ambient_k.len(), k + 1),
-            ("set-point values", local.setpoint_k.len(), k),
+            (
+                "set-point values",
+                local.setpoint_k.len(),
+                if building { k } else { 0 },
+            ),
+            (
+                "ground values",
+                local.ground_k.as_ref().map_or(k + 1, Vec::len),
+                k + 1,
+            ),
+            (
+                "draw forecasts",
+                local.draw.as_ref().map_or(0, |d| d.flow_kg_s.len()),
+                if draws { k } else { 0 },
+            ),
         ];
         for (what, found, expected) in sizes {
             if found != expected {
@@ -361,10 +609,24 @@ impl BuildingProblem {
             .producer_applied
             .map(|(a, b)| [a, b])
             .unwrap_or([0.0; 2]);
+        let no_values = Vec::new();
+        let (draw_flows, draw_returns) = match &local.draw {
+            Some(d) => (
+                &d.flow_kg_s,
+                match &d.returns {
+                    DrawReturn::At(t) => t.clone(),
+                    DrawReturn::BelowSupply(dt) => vec![*dt],
+                },
+            ),
+            None => (&no_values, Vec::new()),
+        };
         all_finite("measured_k", &local.measured_k)
             .and_then(|()| all_finite("ambient_k", &local.ambient_k))
             .and_then(|()| all_finite("setpoint_k", &local.setpoint_k))
             .and_then(|()| all_finite("producer_applied", &applied))
+            .and_then(|()| all_finite("ground_k", local.ground_k.as_ref().unwrap_or(&no_values)))
+            .and_then(|()| all_finite("draw.flow_kg_s", draw_flows))
+            .and_then(|()| all_finite("draw.returns", &draw_returns))
             .map_err(within)
     }
 
@@ -374,10 +636,12 @@ impl BuildingProblem {
         let (nx, nu, k) = (role.state_count(), role.input_count(), self.steps());
         let model = LocalModel {
             role,
-            coefficients: BuildingCoefficients::new(&self.water, &self.building),
+            coefficients: self.coefficients,
             bypass: self.bypass,
             specific_heat: self.water.specific_heat_j_kg_k,
             ambient_k: local.ambient_k[..k].to_vec(),
+            ground_k: local.ground_k.as_ref().map(|g| g[..k].to_vec()),
+            returns: local.draw.as_ref().map(|d| d.returns.clone()),
         };
         let mut h = Horizon::new(k, self.sample_time_s, nx, nu, local.measured_k.clone());
         h.discretization = self.tuning.discretization;
@@ -385,23 +649,54 @@ impl BuildingProblem {
         let c = &model.coefficients;
         let state = |step: usize, i: usize| (step - 1) * nx + i;
         let input = |step: usize, j: usize| k * nx + step * nu + j;
-        let losses = [
-            (F, w.loss_supply * c.supply.conductance_w_k),
-            (S1, w.loss_service_supply * c.service_supply.conductance_w_k),
-            (S3, w.loss_service_return * c.service_return.conductance_w_k),
-            (R, w.loss_return * c.ret.conductance_w_k),
-        ];
+        let mut losses = Vec::with_capacity(4);
+        match role.kind {
+            NodeKind::Building => losses.extend([
+                (F, w.loss_supply * c.supply.conductance_w_k, false),
+                (
+                    S1,
+                    w.loss_service_supply * c.service_supply.conductance_w_k,
+                    true,
+                ),
+                (
+                    S3,
+                    w.loss_service_return * c.service_return.conductance_w_k,
+                    true,
+                ),
+                (
+                    role.return_state(),
+                    w.loss_return * c.ret.conductance_w_k,
+                    false,
+                ),
+            ]),
+            NodeKind::Junction | NodeKind::Draw => losses.extend([
+                (F, w.loss_supply * c.supply.conductance_w_k, false),
+                (
+                    role.return_state(),
+                    w.loss_return * c.ret.conductance_w_k,
+                    false,
+                ),
+            ]),
+            NodeKind::Source => {}
+        }
+        // The pipes' surroundings (a building's own segments': the ambient).
+        let env = |step: usize, own: bool| match (&local.ground_k, own) {
+            (Some(g), false) => g[step],
+            _ => local.ambient_k[step],
+        };
         for step in 1..=k {
             for i in 0..nx {
                 h.lower[state(step, i)] = 0.0;
             }
-            let b = state(step, B_MASS);
-            h.weights[b] = w.comfort;
-            h.references[b] = local.setpoint_k[step - 1];
-            for (i, weight) in losses {
+            if role.kind == NodeKind::Building {
+                let b = state(step, B_MASS);
+                h.weights[b] = w.comfort;
+                h.references[b] = local.setpoint_k[step - 1];
+            }
+            for &(i, weight, own) in &losses {
                 let s = state(step, i);
                 h.weights[s] = weight;
-                h.references[s] = local.ambient_k[step];
+                h.references[s] = env(step, own);
             }
         }
         for step in 0..k {
@@ -409,10 +704,28 @@ impl BuildingProblem {
                 h.lower[input(step, j)] = 0.0;
             }
             let u = input(step, M_U);
-            h.weights[u] = w.user_flow;
-            h.upper[u] = self.max_user_flow_kg_s;
-            if role.last {
+            // ṁ_U: a building's valve decides it; another node's is what
+            // it draws (nothing, or its forecast), held by an equality.
+            if role.kind == NodeKind::Building {
+                h.weights[u] = w.user_flow;
+                h.upper[u] = self.max_user_flow_kg_s;
+            } else {
+                h.lower[u] = f64::NEG_INFINITY;
+                h.equalities.push(LinearRow {
+                    terms: vec![(u, 1.0)],
+                    rhs: local.draw.as_ref().map_or(0.0, |d| d.flow_kg_s[step]),
+                });
+            }
+            if role.last && role.bypass {
                 h.weights[input(step, M_O)] = w.bypass_flow;
+            } else if role.last {
+                // No bypass: nothing leaves the leaf's supply node but its
+                // own draw.
+                h.lower[input(step, M_O)] = f64::NEG_INFINITY;
+                h.equalities.push(LinearRow {
+                    terms: vec![(input(step, M_O), 1.0)],
+                    rhs: 0.0,
+                });
             }
             if role.first {
                 let (lo, hi) = self.producer_temp_k;
@@ -440,10 +753,11 @@ impl BuildingProblem {
         if let (true, true, Some((t_prev, m_prev))) =
             (role.first, limits.enabled, local.producer_applied)
         {
-            for (j, prev, limit) in [
-                (T_IN, t_prev, limits.supply_temp_k),
-                (M_F, m_prev, limits.flow_kg_s),
-            ] {
+            let mut limited = vec![(T_IN, t_prev, limits.supply_temp_k)];
+            if !self.pump_follows {
+                limited.push((M_F, m_prev, limits.flow_kg_s));
+            }
+            for (j, prev, limit) in limited {
                 for step in 0..k {
                     let now = input(step, j);
                     for sign in [1.0, -1.0] {
@@ -477,7 +791,12 @@ impl BuildingProblem {
         let role = self.role;
         let outflow: f64 = start.outflows_kg_s.iter().sum();
         let user = start.inflow_kg_s - outflow;
-        for _ in 0..k {
+        for step in 0..k {
+            let user = match (role.kind, &local.draw) {
+                (NodeKind::Building, _) => user,
+                (_, Some(d)) => d.flow_kg_s[step],
+                (_, None) => 0.0,
+            };
             let mut u = vec![0.0; nu];
             u[M_U] = user;
             u[T_IN] = start.inlet_temp_k;
@@ -533,7 +852,12 @@ impl BuildingProblem {
                 debug_assert!(j < role.children);
                 [
                     per_step(&|s| input(s, role.out_flow(j))),
-                    per_step(&|s| state(s + 1, F)),
+                    // A source has no volume: what it sends is T_HP.
+                    if role.kind == NodeKind::Source {
+                        per_step(&|s| input(s, T_IN))
+                    } else {
+                        per_step(&|s| state(s + 1, F))
+                    },
                     per_step(&|s| input(s, role.next_flow(j))),
                     per_step(&|s| input(s, role.next_temp(j))),
                 ]
@@ -544,7 +868,7 @@ impl BuildingProblem {
                     per_step(&|s| input(s, M_F)),
                     per_step(&|s| input(s, T_IN)),
                     per_step(&|s| input(s, M_R)),
-                    per_step(&|s| state(s + 1, R)),
+                    per_step(&|s| state(s + 1, role.return_state())),
                 ]
             }
         }

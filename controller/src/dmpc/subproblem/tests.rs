@@ -20,7 +20,9 @@ fn roles_follow_the_position() {
         Role {
             first: true,
             last: false,
-            children: 1
+            children: 1,
+            kind: crate::NodeKind::Building,
+            bypass: false,
         }
     );
     assert_eq!(
@@ -28,7 +30,9 @@ fn roles_follow_the_position() {
         Role {
             first: false,
             last: false,
-            children: 1
+            children: 1,
+            kind: crate::NodeKind::Building,
+            bypass: false,
         }
     );
     assert_eq!(
@@ -36,7 +40,9 @@ fn roles_follow_the_position() {
         Role {
             first: false,
             last: true,
-            children: 0
+            children: 0,
+            kind: crate::NodeKind::Building,
+            bypass: true,
         }
     );
     assert_eq!(
@@ -44,7 +50,9 @@ fn roles_follow_the_position() {
         Role {
             first: true,
             last: true,
-            children: 0
+            children: 0,
+            kind: crate::NodeKind::Building,
+            bypass: true,
         }
     );
     assert_eq!(
@@ -62,7 +70,8 @@ fn the_copies_sit_where_the_coupling_table_says() {
     let net = network();
     let tuning = DmpcTuning::default();
     let k = tuning.horizon_steps;
-    let middle = BuildingProblem::new(&net, &net.topology().expect("a line"), 1, 900.0, tuning);
+    let topology = net.topology().expect("a line");
+    let middle = BuildingProblem::new(&net.into(), &topology, 1, 900.0, tuning);
     // z of a middle building: 4 × 6 states then 4 × 7 inputs.
     let z: Vec<f64> = (0..k * 13).map(|i| i as f64).collect();
     let down = middle.shared(&z, Side::Downstream(0));
@@ -82,18 +91,15 @@ fn the_copies_sit_where_the_coupling_table_says() {
 
 fn middle_start() -> (BuildingProblem, LocalData) {
     let net = network();
-    let problem = BuildingProblem::new(
-        &net,
-        &net.topology().expect("a line"),
-        1,
-        900.0,
-        DmpcTuning::default(),
-    );
+    let topology = net.topology().expect("a line");
+    let problem = BuildingProblem::new(&net.into(), &topology, 1, 900.0, DmpcTuning::default());
     let local = LocalData {
         measured_k: vec![323.15, 323.15, 323.15, 289.15, 323.15, 303.15],
         ambient_k: vec![268.15; 5],
         setpoint_k: vec![291.15; 4],
         producer_applied: None,
+        ground_k: None,
+        draw: None,
     };
     (problem, local)
 }

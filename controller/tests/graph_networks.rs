@@ -1,0 +1,116 @@
+//! The controllers' model of a graph network (SPEC §7, issue 28): a graph's
+//! source is a node of its own, and a paper network given as a graph is
+//! planned as the paper network is; what the model refuses is named.
+
+use std::sync::Arc;
+
+use controller::{
+    Cmpc, ControlNetwork, Controller, Decision, DmpcTuning, DrawForecast, Measurement, NodeKind,
+    Profile,
+};
+use models::graph::{Consumer, DemandReturn, DemandSubstation};
+use models::{celsius_to_kelvin as k, Graph};
+
+mod common;
+use common::paper_network;
+
+/// Supply pipes and service pipes at 50 °C, buildings at 16 °C, returns
+/// and the bypass at 30 °C, in `network`'s measurement order.
+fn measurement(network: &ControlNetwork) -> Measurement {
+    let temps_k = network
+        .measured()
+        .expect("a tree")
+        .iter()
+        .map(|(_, state)| {
+            use controller::MeasuredState as M;
+            k(match state {
+                M::F | M::S1 | M::S2 | M::S3 | M::Producer => 50.0,
+                M::Building => 16.0,
+                M::R | M::Bypass => 30.0,
+            })
+        })
+        .collect();
+    Measurement {
+        time_s: 0.0,
+        temps_k,
+        supply_temp_k: k(50.0),
+        producer_flow_kg_s: 15.0,
+        user_flows_kg_s: vec![0.0; network.building_nodes().len()],
+        bypass_flows_kg_s: vec![0.0],
+    }
+}
+
+fn cmpc_decision(network: ControlNetwork) -> Decision {
+    let m = measurement(&network);
+    let n = network.building_nodes().len();
+    let mut cmpc = Cmpc::new(
+        network,
+        900.0,
+        Profile::constant(k(-5.0)),
+        vec![Profile::constant(k(18.0)); n],
+        DmpcTuning::default(),
+        (k(50.0), 15.0),
+    )
+    .expect("a controller");
+    cmpc.decide(&m).expect("a decision")
+}
+
+#[test]
+fn a_graph_source_plans_what_the_paper_root_plans() {
+    let network = paper_network();
+    let as_graph =
+        ControlNetwork::from_graph(&Graph::from(&network), &[], None).expect("a graph network");
+    let source = as_graph.nodes.len() - 1;
+    assert_eq!(as_graph.nodes[source].kind(), NodeKind::Source);
+    assert_eq!(as_graph.building_nodes(), vec![0, 1, 2]);
+    let paper = cmpc_decision(network.into());
+    let graph = cmpc_decision(as_graph);
+    assert!(
+        (paper.supply_temp_set_k - graph.supply_temp_set_k).abs() < 1e-3,
+        "T_HP {} against {}",
+        paper.supply_temp_set_k,
+        graph.supply_temp_set_k
+    );
+    assert!((paper.producer_flow_set_kg_s - graph.producer_flow_set_kg_s).abs() < 1e-3);
+    for (p, g) in paper
+        .flow_requests_kg_s
+        .iter()
+        .zip(&graph.flow_requests_kg_s)
+    {
+        assert!((p - g).abs() < 1e-3, "a valve request {p} against {g}");
+    }
+    // The plans' costs (the last diagnostic): the same optimum.
+    let (cp, cg) = (paper.diagnostics[3], graph.diagnostics[3]);
+    assert!((cp - cg).abs() <= 1e-6 * cp.abs(), "cost {cp} against {cg}");
+}
+
+#[test]
+fn what_the_model_cannot_hold_is_refused_naming_the_node() {
+    let mut graph = Graph::from(&paper_network());
+    // A bypass at a node with a child.
+    graph.nodes[0].bypass = graph.nodes[2].bypass;
+    let err = ControlNetwork::from_graph(&graph, &[], None).expect_err("refused");
+    assert!(err.to_string().contains("nodes.A.bypass"), "{err}");
+
+    // A demand substation the scenario gives no forecast.
+    let mut graph = Graph::from(&paper_network());
+    graph.nodes[1].consumer = Some(Consumer::Demand(DemandSubstation {
+        rule: DemandReturn::DeltaT(20.0),
+        max_flow_kg_s: 1.0,
+    }));
+    let err = ControlNetwork::from_graph(&graph, &[], None).expect_err("refused");
+    assert!(
+        err.to_string().contains("nodes.B.substations") && err.to_string().contains("forecast"),
+        "{err}"
+    );
+    // With one, B draws it: a draw node, and two buildings left.
+    let heat = Arc::new(Profile::constant(20e3));
+    let network = ControlNetwork::from_graph(
+        &graph,
+        &[("B".to_owned(), DrawForecast::Demand(heat, None))],
+        None,
+    )
+    .expect("a network");
+    assert_eq!(network.nodes[1].kind(), NodeKind::Draw);
+    assert_eq!(network.building_nodes(), vec![0, 2]);
+}
