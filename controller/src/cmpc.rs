@@ -362,18 +362,18 @@ pub struct CmpcInstance {
     pub start: Vec<Vec<f64>>,
 }
 
-/// A network as a [`ControlNetwork`] or in the paper's form.
+/// A network as a [`ControlNetwork`] or in the paper's form (a file's
+/// `buildings`).
 fn paper_or_control<'de, D: serde::Deserializer<'de>>(d: D) -> Result<ControlNetwork, D::Error> {
-    #[derive(Deserialize)]
-    #[serde(untagged)]
-    enum Form {
-        Control(ControlNetwork),
-        Paper(models::Network),
+    use serde::de::Error as _;
+    let value = serde_json::Value::deserialize(d)?;
+    if value.get("buildings").is_some() {
+        models::Network::deserialize(value)
+            .map(ControlNetwork::from)
+            .map_err(D::Error::custom)
+    } else {
+        ControlNetwork::deserialize(value).map_err(D::Error::custom)
     }
-    Ok(match Form::deserialize(d)? {
-        Form::Control(n) => n,
-        Form::Paper(n) => n.into(),
-    })
 }
 
 impl CmpcInstance {
@@ -488,31 +488,46 @@ impl Controller for Cmpc {
             self.producer_applied,
         )?;
         let problems = &self.problem.problems;
+        let cold = || -> Vec<Vec<f64>> {
+            let starts = cold_starts(
+                &self.network,
+                &self.problem.topology,
+                &locals,
+                self.producer_applied,
+                1.0,
+            );
+            problems
+                .iter()
+                .zip(&locals)
+                .zip(&starts)
+                .map(|((p, l), s)| p.cold_start(l, s))
+                .collect()
+        };
         let previous: Vec<Vec<f64>> = match &self.plans {
             Some(plans) => problems
                 .iter()
                 .zip(plans)
                 .map(|(p, z)| p.shifted(z))
                 .collect(),
-            None => {
-                let starts = cold_starts(
-                    &self.network,
-                    &self.problem.topology,
-                    &locals,
-                    self.producer_applied,
-                    1.0,
-                );
-                problems
-                    .iter()
-                    .zip(&locals)
-                    .zip(&starts)
-                    .map(|((p, l), s)| p.cold_start(l, s))
-                    .collect()
-            }
+            None => cold(),
         };
-        let solved = self
+        let mut solved = self
             .problem
             .solve(&mut self.sqp, &locals, &previous, &self.tuning.sqp)?;
+        // The NLP is multimodal (SPEC §3.4): a solve from the shifted plan
+        // that stops short may sit in a trap (valves closed on cold service
+        // pipes: no gradient toward opening them), so the t = 0 guess is
+        // tried as a second start and the cheaper usable plan kept.
+        if self.plans.is_some() && solved.sqp.termination != Termination::Converged {
+            let other = self
+                .problem
+                .solve(&mut Sqp::new(), &locals, &cold(), &self.tuning.sqp)?;
+            if other.sqp.is_usable()
+                && (!solved.sqp.is_usable() || other.sqp.cost < solved.sqp.cost)
+            {
+                solved = other;
+            }
+        }
         self.last_instance = Some(CmpcInstance {
             network: self.network.clone(),
             sample_time_s: self.sample_time_s,

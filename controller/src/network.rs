@@ -29,8 +29,8 @@ use crate::{ControllerError, Profile};
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ControlNetwork {
-    /// The water (its friction factor unused: each building carries its
-    /// exchanger's).
+    /// The water (its friction factor unused, 0 for a graph of
+    /// roughnesses: each building carries its exchanger's).
     pub water: Water,
     /// The producer.
     pub producer: Producer,
@@ -231,10 +231,22 @@ impl ControlNetwork {
         let topology = graph.topology()?;
         let f = match graph.friction {
             models::graph::Friction::Factor(f) => f,
-            models::graph::Friction::Roughness(_) => f64::NAN,
+            // Unused (each building carries its exchanger's factor).
+            models::graph::Friction::Roughness(_) => 0.0,
         };
-        let mut nodes = Vec::with_capacity(graph.nodes.len());
-        for (i, node) in graph.nodes.iter().enumerate() {
+        // A source that feeds one pipe is left out: that pipe's node is the
+        // root and plans T_HP itself, as a paper network's first building
+        // does (a source of its own, without cost or curvature, makes the
+        // coupled step's pivot singular where the elimination starts from
+        // it: on a street fed from one end the rounds diverged).
+        let source = graph.source_index();
+        let kept: Vec<usize> = (0..graph.nodes.len())
+            .filter(|&i| i != source || topology.children(source).len() != 1)
+            .collect();
+        let index_of = |i: usize| kept.iter().position(|&k| k == i);
+        let mut nodes = Vec::with_capacity(kept.len());
+        for &i in &kept {
+            let node = &graph.nodes[i];
             let invalid = |what: &str, expected: &str| {
                 ControllerError::invalid(format!("nodes.{}.{what}", node.name), "set", expected)
             };
@@ -311,7 +323,7 @@ impl ControlNetwork {
             };
             nodes.push(ControlNode {
                 name: node.name.clone(),
-                parent: topology.parent(i),
+                parent: topology.parent(i).and_then(index_of),
                 pipes,
                 substation,
                 bypass: node.bypass,

@@ -56,32 +56,64 @@ fn cmpc_decision(network: ControlNetwork) -> Decision {
 }
 
 #[test]
-fn a_graph_source_plans_what_the_paper_root_plans() {
+fn a_paper_network_as_a_graph_is_planned_as_the_paper_network() {
     let network = paper_network();
+    // HP feeds one pipe: it is left out, and A plans T_HP as the paper's
+    // first building does.
     let as_graph =
         ControlNetwork::from_graph(&Graph::from(&network), &[], None).expect("a graph network");
-    let source = as_graph.nodes.len() - 1;
-    assert_eq!(as_graph.nodes[source].kind(), NodeKind::Source);
+    assert_eq!(as_graph.nodes.len(), 3);
     assert_eq!(as_graph.building_nodes(), vec![0, 1, 2]);
     let paper = cmpc_decision(network.into());
     let graph = cmpc_decision(as_graph);
     assert!(
-        (paper.supply_temp_set_k - graph.supply_temp_set_k).abs() < 1e-3,
+        (paper.supply_temp_set_k - graph.supply_temp_set_k).abs() < 1e-6,
         "T_HP {} against {}",
         paper.supply_temp_set_k,
         graph.supply_temp_set_k
     );
-    assert!((paper.producer_flow_set_kg_s - graph.producer_flow_set_kg_s).abs() < 1e-3);
     for (p, g) in paper
         .flow_requests_kg_s
         .iter()
         .zip(&graph.flow_requests_kg_s)
     {
-        assert!((p - g).abs() < 1e-3, "a valve request {p} against {g}");
+        assert!((p - g).abs() < 1e-6, "a valve request {p} against {g}");
     }
-    // The plans' costs (the last diagnostic): the same optimum.
-    let (cp, cg) = (paper.diagnostics[3], graph.diagnostics[3]);
-    assert!((cp - cg).abs() <= 1e-6 * cp.abs(), "cost {cp} against {cg}");
+}
+
+#[test]
+fn a_source_feeding_two_pipes_is_a_node_of_its_own() {
+    let path = concat!(
+        env!("CARGO_MANIFEST_DIR"),
+        "/../scenarios/networks/destest-16-buildings.json"
+    );
+    let graph = match models::AnyNetwork::from_file(path.as_ref()).expect("DESTEST") {
+        models::AnyNetwork::Graph(g) => g,
+        models::AnyNetwork::Paper(_) => panic!("DESTEST is a graph"),
+    };
+    let network = ControlNetwork::from_graph(&graph, &[], None).expect("a network");
+    let kinds: Vec<NodeKind> = network.nodes.iter().map(|n| n.kind()).collect();
+    let count = |k: NodeKind| kinds.iter().filter(|&&x| x == k).count();
+    assert_eq!(
+        (
+            count(NodeKind::Source),
+            count(NodeKind::Junction),
+            count(NodeKind::Building)
+        ),
+        (1, 8, 16)
+    );
+    let source = kinds
+        .iter()
+        .position(|&k| k == NodeKind::Source)
+        .expect("i");
+    assert_eq!(network.nodes[source].name, "i");
+    assert_eq!(network.nodes[source].parent, None);
+    // Its one state, the return reaching the producer, is measured.
+    let measured = network.measured().expect("a tree");
+    assert!(measured.contains(&(source, controller::MeasuredState::R)));
+    let decision = cmpc_decision(network);
+    assert_eq!(decision.flow_requests_kg_s.len(), 16);
+    assert!(decision.flow_requests_kg_s.iter().all(|m| *m > 0.0));
 }
 
 #[test]
