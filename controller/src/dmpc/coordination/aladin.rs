@@ -89,6 +89,14 @@ pub struct AladinSettings {
     pub levenberg_start: f64,
     /// The largest σ: beyond it the rounds stop (the best round stands).
     pub levenberg_max: f64,
+    /// The iteration limit of a local step's SQP (the tuning's
+    /// `sqp.max_iterations` is ADMM's and CMPC's). At 100 instead of 30
+    /// the junctions among demand substations of DESTEST-16 (half its
+    /// houses demands) stop failing their local steps in the morning, but
+    /// the all-building day does worse (89 % of its steps within 1 % of
+    /// the optimum instead of 96 %, worst discomfort 29.7 K h instead of
+    /// 16.9): 30 stays the default.
+    pub local_max_iterations: usize,
 }
 
 impl Default for AladinSettings {
@@ -105,6 +113,7 @@ impl Default for AladinSettings {
             max_rounds: 30,
             levenberg_start: 1e2,
             levenberg_max: 1e9,
+            local_max_iterations: 30,
         }
     }
 }
@@ -148,6 +157,11 @@ impl AladinSettings {
             "max_rounds",
             self.max_rounds,
             super::super::tuning::MAX_ROUNDS,
+        )?;
+        count(
+            "local_max_iterations",
+            self.local_max_iterations,
+            crate::nmpc::MAX_SQP_ITERATIONS,
         )
     }
 }
@@ -389,7 +403,10 @@ impl Coordinator for Aladin {
         // The local steps' QPs on the dense interior point unless the
         // scenario says otherwise: on `line-100` it took a sixth off the
         // controller time, ALADIN's results within its tolerances.
-        let sqp = &sqp.with_auto_qp_solver(QpSolver::Dense);
+        let sqp = &SqpSettings {
+            max_iterations: self.settings.local_max_iterations,
+            ..sqp.with_auto_qp_solver(QpSolver::Dense)
+        };
         let edges = self.topology.edges().len();
         let steps = self.duals.first().map_or(0, |d| d.supply_flow_kg_s.len());
         let limit = limit.unwrap_or(self.settings.max_rounds);

@@ -715,6 +715,14 @@ impl BuildingProblem {
                     terms: vec![(u, 1.0)],
                     rhs: local.draw.as_ref().map_or(0.0, |d| d.flow_kg_s[step]),
                 });
+                if role.kind == NodeKind::Draw && role.last {
+                    // A leaf's inflow and outflow are its draw, ≥ 0: bounds
+                    // on them would only repeat that, and at a zero draw
+                    // leave the interior point no interior (a demand that
+                    // falls to 0 W failed its QPs).
+                    h.lower[input(step, M_F)] = f64::NEG_INFINITY;
+                    h.lower[input(step, M_R)] = f64::NEG_INFINITY;
+                }
             }
             if role.last && role.bypass {
                 h.weights[input(step, M_O)] = w.bypass_flow;

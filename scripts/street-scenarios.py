@@ -1,0 +1,57 @@
+#!/usr/bin/env python3
+"""Writes the scale scenarios on generated street networks (issue 28):
+`scenarios/networks/street-N.json` by `dhn network generate --consumers N
+--seed 1 --substation building --template scenarios/networks/paper-3.json`
+and `scenarios/scale/street-N-{dmpc,cmpc}-10h.json`, the scarcity day of
+SPEC §6.1 (T_amb = -5 °C, T_set = 18 °C, buildings at 15, 16, 17 °C
+repeating in node order, pipes 50 °C, return 30 °C; the producer in
+`demand` mode, starting at 50 °C).
+
+    python3 scripts/street-scenarios.py [DHN] [N ...]   (default: 100 300)
+"""
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def main():
+    args = sys.argv[1:]
+    dhn = args.pop(0) if args and not args[0].isdigit() else str(REPO / "target/release/dhn")
+    sizes = [int(a) for a in args] or [100, 300]
+    for n in sizes:
+        net = REPO / f"scenarios/networks/street-{n}.json"
+        subprocess.run(
+            [dhn, "network", "generate", "--consumers", str(n), "--seed", "1",
+             "--substation", "building", "--template", "scenarios/networks/paper-3.json",
+             "--out", str(net)],
+            check=True, cwd=REPO)
+        nodes = json.loads(net.read_text())["nodes"]
+        buildings = [x["name"] for x in nodes
+                     if any(s["kind"] == "building" for s in x.get("substations", []))]
+        for kind in ("dmpc", "cmpc"):
+            scenario = {
+                "network": f"../networks/street-{n}.json",
+                "duration_s": 36000,
+                "sample_time_s": 900,
+                "initial": {
+                    "pipes_c": 50,
+                    "return_c": 30,
+                    "buildings_c": {b: 15 + i % 3 for i, b in enumerate(buildings)},
+                },
+                "producer": {"mode": "demand", "initial_supply_temp_c": 50,
+                             "initial_flow_kg_s": 0},
+                "ambient_c": {"kind": "constant", "value": -5},
+                "setpoint_c": {"kind": "constant", "value": 18},
+                "controller": {"kind": kind},
+                "output": {"plots": False},
+            }
+            out = REPO / f"scenarios/scale/street-{n}-{kind}-10h.json"
+            out.write_text(json.dumps(scenario, indent=2) + "\n")
+            print(f"wrote {out.relative_to(REPO)}")
+
+
+if __name__ == "__main__":
+    main()
