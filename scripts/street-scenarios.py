@@ -45,7 +45,8 @@ def main():
                              "initial_flow_kg_s": 0},
                 "ambient_c": {"kind": "constant", "value": -5},
                 "setpoint_c": {"kind": "constant", "value": 18},
-                "controller": {"kind": kind},
+                "controller": {"kind": kind, **({"tuning": {"second_start": True}}
+                                                 if kind == "cmpc" else {})},
                 "output": {"plots": False},
             }
             out = REPO / f"scenarios/scale/street-{n}-{kind}-10h.json"

@@ -518,7 +518,10 @@ impl Controller for Cmpc {
         // that stops short may sit in a trap (valves closed on cold service
         // pipes: no gradient toward opening them), so the t = 0 guess is
         // tried as a second start and the cheaper usable plan kept.
-        if self.plans.is_some() && solved.sqp.termination != Termination::Converged {
+        if self.tuning.second_start
+            && self.plans.is_some()
+            && solved.sqp.termination != Termination::Converged
+        {
             let other = self
                 .problem
                 .solve(&mut Sqp::new(), &locals, &cold(), &self.tuning.sqp)?;

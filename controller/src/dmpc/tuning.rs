@@ -309,6 +309,12 @@ pub struct DmpcTuning {
     pub sqp: SqpSettings,
     /// How the buildings are coordinated (DMPC; CMPC ignores it).
     pub coordination: Coordination,
+    /// CMPC: a solve that stops short of converging is tried again from
+    /// the t = 0 guess and the cheaper usable plan kept (the NLP is
+    /// multimodal, SPEC §3.4). Off by default, which keeps the paper's
+    /// CMPC runs as they were; on DESTEST-16 of paper buildings it cut
+    /// the night's worst discomfort from 34.9 to 21.1 K h.
+    pub second_start: bool,
 }
 
 impl Default for DmpcTuning {
@@ -320,6 +326,7 @@ impl Default for DmpcTuning {
             discretization: Discretization::ImplicitEuler,
             sqp: SqpSettings::default(),
             coordination: Coordination::default(),
+            second_start: false,
         }
     }
 }
