@@ -10,7 +10,7 @@ mod common;
 
 use std::path::Path;
 
-use common::{repo, rows, run_quiet, summary};
+use common::{repo, rows, run_quiet, scenario_copy, summary};
 
 /// What a DMPC run with the oracle gives: the share of the steps after the
 /// first hour within 1 % of CMPC, the mean coordination rounds, the worst
@@ -117,4 +117,38 @@ fn dmpc_on_a_generated_street_of_100_buildings_matches_the_centralized_optimum()
         worst <= 1.05 * cmpc_worst,
         "DMPC's worst discomfort {worst} K h against CMPC's {cmpc_worst}"
     );
+}
+
+#[test]
+fn decmpc_controls_the_destest_houses_each_alone() {
+    let dir = tempfile::tempdir().expect("temp dir");
+    let scenario = scenario_copy(dir.path(), "scenarios/destest/dmpc-24h.json", |s| {
+        s["duration_s"] = 7200.into();
+        s["controller"] = serde_json::json!({ "kind": "decmpc" });
+        s["output"]["plots"] = false.into();
+    });
+    let out = dir.path().join("out");
+    run_quiet(&scenario, &out, &[]);
+    let s = summary(&out);
+    assert_eq!(s["status"], "completed", "{s}");
+    assert_eq!(s["controller_health"]["failed"], 0, "{s}");
+    let rows = rows(&out.join("results.csv"));
+    // Every house, below its set-point, asks for flow; the producer pumps
+    // what they draw up to its limit (7.4 kg/s, scarce for these
+    // buildings: the plant allocates it in pre-order, SPEC §7.2) and
+    // every kilogram reaches a house.
+    let last = &rows[rows.len() - 2];
+    for b in 1..=16 {
+        let asked = last[&format!("SimpleDistrict_{b}.m_flow_set")];
+        assert!(asked > 0.0, "SimpleDistrict_{b} asks {asked} kg/s");
+    }
+    let drawn: f64 = (1..=16)
+        .map(|b| last[&format!("SimpleDistrict_{b}.m_U")])
+        .sum();
+    let pumped = last["HP.m_flow"];
+    assert!(
+        (pumped - drawn).abs() < 1e-6 * pumped,
+        "{pumped} pumped, {drawn} drawn"
+    );
+    assert!(pumped > 7.0, "{pumped} kg/s");
 }
