@@ -125,6 +125,19 @@ pub enum NodeKind {
     Source,
 }
 
+impl NodeKind {
+    /// The states of a node of this kind in the prediction model, in
+    /// order (without a leaf's bypass): the one list the subproblem, the
+    /// measurement and the cold start read.
+    pub fn states(self) -> &'static [MeasuredState] {
+        match self {
+            NodeKind::Building => &MeasuredState::BUILDING,
+            NodeKind::Junction | NodeKind::Draw => &[MeasuredState::F, MeasuredState::R],
+            NodeKind::Source => &[MeasuredState::R],
+        }
+    }
+}
+
 impl ControlNode {
     /// Its kind.
     pub fn kind(&self) -> NodeKind {
@@ -464,12 +477,7 @@ impl ControlNetwork {
         let topology = self.topology()?;
         let mut out = Vec::new();
         for (i, node) in self.nodes.iter().enumerate() {
-            let states: &[MeasuredState] = match node.kind() {
-                NodeKind::Building => &MeasuredState::BUILDING,
-                NodeKind::Junction | NodeKind::Draw => &[MeasuredState::F, MeasuredState::R],
-                NodeKind::Source => &[MeasuredState::R],
-            };
-            out.extend(states.iter().map(|s| (i, *s)));
+            out.extend(node.kind().states().iter().map(|s| (i, *s)));
         }
         for &leaf in topology.leaves() {
             if self.nodes[leaf].bypass.is_some() {

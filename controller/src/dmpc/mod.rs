@@ -148,14 +148,8 @@ pub(crate) fn cold_starts(
         NodeKind::Source => producer_applied.0,
         _ => locals[i].measured_k[0],
     };
-    let return_of = |i: usize| {
-        let n = match network.nodes[i].kind() {
-            NodeKind::Building => 6,
-            NodeKind::Junction | NodeKind::Draw => 2,
-            NodeKind::Source => 1,
-        };
-        locals[i].measured_k[n - 1]
-    };
+    // Every kind's states end with T_R.
+    let return_of = |i: usize| locals[i].measured_k[network.nodes[i].kind().states().len() - 1];
     (0..locals.len())
         .map(|i| ColdStart {
             inflow_kg_s: size(i),

@@ -90,11 +90,7 @@ impl Role {
 
     /// The states of its own node (without the bypass).
     fn node_states(self) -> usize {
-        match self.kind {
-            NodeKind::Building => 6,
-            NodeKind::Junction | NodeKind::Draw => 2,
-            NodeKind::Source => 1,
-        }
+        self.kind.states().len()
     }
 
     /// State index of T_R (a source's: the return reaching the producer).
