@@ -14,8 +14,8 @@ use common::{repo, rows, run_quiet, scenario_copy, summary};
 
 /// What a DMPC run with the oracle gives: the share of the steps after the
 /// first hour within 1 % of CMPC, the mean coordination rounds, the worst
-/// discomfort [K h].
-fn judged(out: &Path) -> (f64, f64, f64) {
+/// discomfort [K h]. `steps` after the first hour must carry a gap.
+fn judged(out: &Path, steps: usize) -> (f64, f64, f64) {
     let gaps: Vec<(f64, f64)> = rows(&out.join("results.csv"))
         .iter()
         .filter_map(|r| Some((r["time"], *r.get("ctrl.cmpc_gap")?)))
@@ -25,7 +25,7 @@ fn judged(out: &Path) -> (f64, f64, f64) {
         .filter(|(t, _)| *t >= 3600.0)
         .map(|(_, g)| *g)
         .collect();
-    assert!(after.len() >= 90, "{} steps with a gap", after.len());
+    assert_eq!(after.len(), steps, "steps with a gap");
     let within = after.iter().filter(|&&g| g <= 0.01).count() as f64 / after.len() as f64;
     let s = summary(out);
     (
@@ -45,12 +45,12 @@ fn worst_discomfort(out: &Path) -> f64 {
         .expect("discomfort")
 }
 
-fn run_pair(dmpc: &str, cmpc: &str) -> ((f64, f64, f64), f64) {
+fn run_pair(dmpc: &str, cmpc: &str, steps: usize) -> ((f64, f64, f64), f64) {
     let dir = tempfile::tempdir().expect("temp dir");
     let (d, c) = (dir.path().join("dmpc"), dir.path().join("cmpc"));
     run_quiet(&repo().join(dmpc), &d, &["--cmpc-gap"]);
     run_quiet(&repo().join(cmpc), &c, &[]);
-    (judged(&d), worst_discomfort(&c))
+    (judged(&d, steps), worst_discomfort(&c))
 }
 
 #[test]
@@ -58,6 +58,7 @@ fn dmpc_on_the_destest_houses_matches_the_centralized_optimum() {
     let ((within, rounds, worst), cmpc_worst) = run_pair(
         "scenarios/destest/dmpc-24h.json",
         "scenarios/destest/cmpc-24h.json",
+        92,
     );
     // Measured: 95.7 % of the steps, 5.5 rounds, 16.9 K h against CMPC's
     // 21.1 K h (CMPC's solves stall on 26 steps at night, valves shut on
@@ -75,6 +76,7 @@ fn dmpc_on_half_houses_half_demands_stays_near_the_centralized_optimum() {
     let ((within, rounds, worst), cmpc_worst) = run_pair(
         "scenarios/destest/mixed-24h.json",
         "scenarios/destest/mixed-cmpc-24h.json",
+        92,
     );
     // Measured: 95.7 % of the steps, 6.3 rounds. The worst discomfort is
     // not within 5 % of CMPC's (37.2 against 17.8 K h): the coordination
@@ -87,29 +89,11 @@ fn dmpc_on_half_houses_half_demands_stays_near_the_centralized_optimum() {
 
 #[test]
 fn dmpc_on_a_generated_street_of_100_buildings_matches_the_centralized_optimum() {
-    let dir = tempfile::tempdir().expect("temp dir");
-    let (d, c) = (dir.path().join("dmpc"), dir.path().join("cmpc"));
-    run_quiet(
-        &repo().join("scenarios/scale/street-100-dmpc-10h.json"),
-        &d,
-        &["--cmpc-gap"],
+    let ((within, rounds, worst), cmpc_worst) = run_pair(
+        "scenarios/scale/street-100-dmpc-10h.json",
+        "scenarios/scale/street-100-cmpc-10h.json",
+        36,
     );
-    run_quiet(
-        &repo().join("scenarios/scale/street-100-cmpc-10h.json"),
-        &c,
-        &[],
-    );
-    let gaps: Vec<f64> = rows(&d.join("results.csv"))
-        .iter()
-        .filter(|r| r["time"] >= 3600.0)
-        .filter_map(|r| r.get("ctrl.cmpc_gap").copied())
-        .collect();
-    assert_eq!(gaps.len(), 36);
-    let within = gaps.iter().filter(|&&g| g <= 0.01).count() as f64 / gaps.len() as f64;
-    let s = summary(&d);
-    let rounds = s["coordination"]["mean_rounds"].as_f64().expect("rounds");
-    let worst = s["metrics"]["max_discomfort_k_h"].as_f64().expect("worst");
-    let cmpc_worst = worst_discomfort(&c);
     // Measured: every step, 3.6 rounds, 15.96 against 15.95 K h.
     assert!(within >= 0.95, "{within} of the steps within 1 %");
     assert!(rounds <= 10.0, "{rounds} rounds");
