@@ -27,7 +27,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::linearization::{linearize, residual, roll_out};
-use super::problem::{Dynamics, Horizon};
+use super::problem::{Dynamics, Horizon, LinearRow};
 use super::qp::{condensed, sparse, QpError, QpSolution};
 use crate::error::{positive, ControllerError};
 
@@ -256,16 +256,30 @@ pub struct Sqp {
     interior: super::interior::Memory,
 }
 
-/// The linear equalities with a term on a state: after a roll-out they may
-/// no longer hold, so the merit and the stopping rule count them.
-fn state_rows(horizon: &Horizon) -> Vec<usize> {
+/// The equalities the merit and the stopping rule count: those with a
+/// term on a state (after a roll-out they may no longer hold), and those
+/// on inputs alone that the start `z` breaks. The start is the initial
+/// guess clamped into the bounds, and a clamp can break a balance of
+/// inputs (a plan whose inflow was above the producer's limit: ṁ_F
+/// clamped, its outflows not). Uncounted, such a row let the first QP's
+/// step (which restores it, at a cost: a negative predicted decrease)
+/// pass as "no gain", and the SQP stopped "converged" at the infeasible
+/// start, round after round (the root of a generated street of 300 under
+/// ALADIN). Counting only rows broken by more than 1e-3 (relative) was
+/// tried: it left the mixed DESTEST day at 80 % of its steps within 1 %
+/// of CMPC, against 98 % with every broken row counted.
+fn watched_rows(horizon: &Horizon, z: &[f64], tolerance: f64) -> Vec<usize> {
     let nxs = horizon.steps * horizon.state_count();
-    horizon
-        .equalities
-        .iter()
-        .enumerate()
-        .filter(|(_, row)| row.terms.iter().any(|(j, _)| *j < nxs))
-        .map(|(r, _)| r)
+    let on_states = |row: &LinearRow| row.terms.iter().any(|(j, _)| *j < nxs);
+    let broken = |row: &LinearRow| {
+        let v: f64 = row.terms.iter().map(|(j, a)| a * z[*j]).sum::<f64>() - row.rhs;
+        v.abs() > tolerance * (1.0 + row.rhs.abs())
+    };
+    (0..horizon.equalities.len())
+        .filter(|&r| {
+            let row = &horizon.equalities[r];
+            on_states(row) || broken(row)
+        })
         .collect()
 }
 
@@ -371,7 +385,7 @@ impl Sqp {
             })
             .collect();
         roll_out(horizon, dynamics, &blocks, &mut z);
-        let coupled = state_rows(horizon);
+        let coupled = watched_rows(horizon, &z, settings.tolerance);
         let mut grad = vec![0.0; n];
         let mut penalty = 0.0f64;
         let mut qp_iterations = 0;
@@ -508,6 +522,50 @@ fn within_bounds(horizon: &Horizon, z: &[f64], tol: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// ẋ = u₀ − x, with u₀ = u₁ (a balance of inputs alone), u₀ ≤ 1 and u₁
+    /// drawn to 5.
+    struct Follow;
+
+    impl Dynamics for Follow {
+        fn state_count(&self) -> usize {
+            1
+        }
+        fn input_count(&self) -> usize {
+            2
+        }
+        fn rate(&self, _: usize, x: &[f64], u: &[f64], dx: &mut [f64]) {
+            dx[0] = u[0] - x[0];
+        }
+    }
+
+    #[test]
+    fn a_start_whose_clamp_breaks_a_balance_of_inputs_is_not_taken_for_a_solution() {
+        let steps = 2;
+        let mut h = Horizon::new(steps, 1.0, 1, 2, vec![0.0]);
+        for k in 0..steps {
+            let (u0, u1) = (steps + 2 * k, steps + 2 * k + 1);
+            h.upper[u0] = 1.0;
+            h.weights[u1] = 1.0;
+            h.references[u1] = 5.0;
+            h.equalities.push(LinearRow {
+                terms: vec![(u0, 1.0), (u1, -1.0)],
+                rhs: 0.0,
+            });
+        }
+        // The guess keeps the balance at u = 3; clamped, u₀ = 1 and u₁ = 3
+        // do not. Restoring it costs: the first QP predicts an increase.
+        let z0 = [0.0, 0.0, 3.0, 3.0, 3.0, 3.0];
+        let result = Sqp::new().solve(&h, &Follow, &z0, &SqpSettings::default());
+        assert_eq!(result.termination, Termination::Converged);
+        for k in 0..steps {
+            let (u0, u1) = (result.z[steps + 2 * k], result.z[steps + 2 * k + 1]);
+            assert!(
+                (u0 - 1.0).abs() < 1e-6 && (u1 - 1.0).abs() < 1e-6,
+                "u = {u0}, {u1}"
+            );
+        }
+    }
 
     #[test]
     fn a_caller_chooses_the_qp_solver_only_where_the_settings_leave_it_to_auto() {
