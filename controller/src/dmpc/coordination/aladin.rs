@@ -333,6 +333,32 @@ impl Aladin {
     }
 }
 
+/// The multipliers after a coupled step: λ + f (λ_QP − λ), the step f ≤ 1
+/// (`fraction`, the full step λ_QP if it is not below 1). A Levenberg term
+/// σ I shrinks the step of the inputs, but not that of the multipliers:
+/// as σ grows Δu → 0, every coupling's slack takes its mismatch r and
+/// λ_QP → λ + μ r, the full dual step of a step that did not move. On a
+/// generated street of 100 the retakes with σ from 1e4 to 1e9 then made
+/// the residual grow from 1e2 to 4.4e4, each retake further than the
+/// last, on every step. With f = `levenberg_start` / σ in every round
+/// under σ, the street's steps after the first converge in 4 rounds;
+/// damping only the retakes (not the accepted rounds under σ after them)
+/// left every step at 17–22 rounds, unconverged.
+fn damped_duals(duals: &[Coupling], qp: Vec<Coupling>, fraction: f64) -> Vec<Coupling> {
+    if fraction >= 1.0 {
+        return qp;
+    }
+    duals
+        .iter()
+        .zip(qp)
+        .map(|(old, new)| {
+            let mut d = old.clone();
+            d.add_scaled(&new.minus(old), |_| fraction);
+            d
+        })
+        .collect()
+}
+
 /// What went wrong when a carrier broke off a step.
 const MISSING: &str = "a building did not answer in time (or the broker went away)";
 
@@ -612,7 +638,13 @@ impl Coordinator for Aladin {
                 let i = agent.index;
                 agent.take_step(&sens[i], &step.du[i]);
             }
-            self.duals = step.lambda;
+            // A step under σ moves the multipliers as far as its inputs.
+            let fraction = if sigma > 0.0 {
+                self.settings.levenberg_start / sigma
+            } else {
+                1.0
+            };
+            self.duals = damped_duals(&self.duals, step.lambda, fraction);
             if let Some(acc) = accepted.as_mut() {
                 acc.sens = sens;
                 acc.mismatch = mismatch;
