@@ -17,6 +17,18 @@ from pathlib import Path
 REPO = Path(__file__).resolve().parent.parent
 
 
+def tuning(kind, n):
+    """CMPC retries a stalled solve from the t = 0 guess; ALADIN on streets
+    of 300 buildings and more takes proximal weights of 1e6 instead of the
+    default 1e5, with which its rounds diverge there (docs/controllers.md)."""
+    if kind == "cmpc":
+        return {"tuning": {"second_start": True}}
+    if n >= 300:
+        return {"tuning": {"coordination": {"kind": "aladin", "proximal_temp": 1e6,
+                                            "proximal_flow": 1e6}}}
+    return {}
+
+
 def main():
     args = sys.argv[1:]
     dhn = args.pop(0) if args and not args[0].isdigit() else str(REPO / "target/release/dhn")
@@ -45,8 +57,7 @@ def main():
                              "initial_flow_kg_s": 0},
                 "ambient_c": {"kind": "constant", "value": -5},
                 "setpoint_c": {"kind": "constant", "value": 18},
-                "controller": {"kind": kind, **({"tuning": {"second_start": True}}
-                                                 if kind == "cmpc" else {})},
+                "controller": {"kind": kind, **tuning(kind, n)},
                 "output": {"plots": False},
             }
             out = REPO / f"scenarios/scale/street-{n}-{kind}-10h.json"
