@@ -160,30 +160,6 @@ pub(crate) fn cold_starts(
         .collect()
 }
 
-/// The most every user may take in the t = 0 guess for the root's inflow
-/// to stay within the producer's limit: [`FEASIBLE_SHARE`] of what the
-/// limit leaves after the draws' first forecast, shared by the buildings.
-/// SPEC §3.3's 1 kg/s each is 300 kg/s on a street of 300, whose producer
-/// gives 121: the root's start, clamped to the limit, broke its mass
-/// balance, and its SQP stopped at that start in every round.
-fn feasible_share_kg_s(network: &ControlNetwork, locals: &[LocalData], buildings: usize) -> f64 {
-    let draws: f64 = locals
-        .iter()
-        .filter_map(|l| l.draw.as_ref().map(|d| d.flow_kg_s[0]))
-        .sum();
-    // At most a few thousand buildings: the conversion is exact.
-    let share = FEASIBLE_SHARE * (network.producer.max_flow_kg_s - draws) / buildings.max(1) as f64;
-    if share > 0.0 {
-        share
-    } else {
-        f64::INFINITY
-    }
-}
-
-/// The part of the producer's limit the t = 0 guess may use: inside the
-/// bound, not on it.
-const FEASIBLE_SHARE: f64 = 1e9;
-
 /// The producer set-points (from the root's plan) and the buildings' valve
 /// requests (in node order) of the plans' first moves, clamped to their
 /// bounds.
@@ -454,10 +430,11 @@ impl Dmpc {
                 .iter()
                 .map(|&b| self.network.nodes[b].max_user_flow_kg_s(&self.network.water))
                 .fold(f64::INFINITY, f64::min);
-            let user_flow = self
-                .coordinator
-                .cold_start_user_flow_kg_s(self.producer_applied.1, buildings.len(), max_user)
-                .min(feasible_share_kg_s(&self.network, &locals, buildings.len()));
+            let user_flow = self.coordinator.cold_start_user_flow_kg_s(
+                self.producer_applied.1,
+                buildings.len(),
+                max_user,
+            );
             cold_starts(
                 &self.network,
                 &self.topology,
