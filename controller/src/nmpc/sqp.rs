@@ -27,7 +27,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::linearization::{linearize, residual, roll_out};
-use super::problem::{Dynamics, Horizon, LinearRow};
+use super::problem::{Dynamics, Horizon};
 use super::qp::{condensed, sparse, QpError, QpSolution};
 use crate::error::{positive, ControllerError};
 
@@ -270,16 +270,15 @@ pub struct Sqp {
 /// of CMPC, against 98 % with every broken row counted.
 fn watched_rows(horizon: &Horizon, z: &[f64], tolerance: f64) -> Vec<usize> {
     let nxs = horizon.steps * horizon.state_count();
-    let on_states = |row: &LinearRow| row.terms.iter().any(|(j, _)| *j < nxs);
-    let broken = |row: &LinearRow| {
-        let v: f64 = row.terms.iter().map(|(j, a)| a * z[*j]).sum::<f64>() - row.rhs;
-        v.abs() > tolerance * (1.0 + row.rhs.abs())
-    };
-    (0..horizon.equalities.len())
-        .filter(|&r| {
+    let all: Vec<usize> = (0..horizon.equalities.len()).collect();
+    let violations = equality_violations(horizon, &all, z);
+    all.into_iter()
+        .zip(violations)
+        .filter(|&(r, v)| {
             let row = &horizon.equalities[r];
-            on_states(row) || broken(row)
+            row.terms.iter().any(|(j, _)| *j < nxs) || v.abs() > tolerance * (1.0 + row.rhs.abs())
         })
+        .map(|(r, _)| r)
         .collect()
 }
 
@@ -385,7 +384,7 @@ impl Sqp {
             })
             .collect();
         roll_out(horizon, dynamics, &blocks, &mut z);
-        let coupled = watched_rows(horizon, &z, settings.tolerance);
+        let watched = watched_rows(horizon, &z, settings.tolerance);
         let mut grad = vec![0.0; n];
         let mut penalty = 0.0f64;
         let mut qp_iterations = 0;
@@ -411,7 +410,7 @@ impl Sqp {
                 };
             qp_iterations += solution.iterations;
             let r = residual(horizon, dynamics, &z);
-            let coupling = equality_violations(horizon, &coupled, &z);
+            let coupling = equality_violations(horizon, &watched, &z);
             multipliers = solution.dynamics_duals.clone();
             equality_multipliers = solution.equality_duals.clone();
             let step: Vec<f64> = solution.z.iter().zip(&z).map(|(a, b)| a - b).collect();
@@ -420,7 +419,7 @@ impl Sqp {
             // at z̄ with its multipliers. So does a step the model says
             // gains nothing (a direction the cost is flat in).
             let feasible = inf_norm(&r) <= settings.tolerance * scale_r
-                && coupled.iter().zip(&coupling).all(|(&row, v)| {
+                && watched.iter().zip(&coupling).all(|(&row, v)| {
                     v.abs() <= settings.tolerance * (1.0 + horizon.equalities[row].rhs.abs())
                 })
                 && within_bounds(horizon, &z, settings.tolerance);
@@ -430,18 +429,18 @@ impl Sqp {
                 termination = Termination::Converged;
                 break;
             }
-            let coupled_duals: Vec<f64> = coupled
+            let watched_duals: Vec<f64> = watched
                 .iter()
                 .map(|&row| solution.equality_duals[row])
                 .collect();
             penalty = penalty
                 .max(2.0 * inf_norm(&solution.dynamics_duals) + 1.0)
-                .max(2.0 * inf_norm(&coupled_duals) + 1.0);
+                .max(2.0 * inf_norm(&watched_duals) + 1.0);
             let merit = |v: &[f64]| {
                 horizon.cost(v)
                     + penalty
                         * (one_norm(&residual(horizon, dynamics, v))
-                            + one_norm(&equality_violations(horizon, &coupled, v))
+                            + one_norm(&equality_violations(horizon, &watched, v))
                             + outside_bounds(horizon, v))
             };
             horizon.cost_gradient(&z, &mut grad);
@@ -522,6 +521,7 @@ fn within_bounds(horizon: &Horizon, z: &[f64], tol: f64) -> bool {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::nmpc::problem::LinearRow;
 
     /// ẋ = u₀ − x, with u₀ = u₁ (a balance of inputs alone), u₀ ≤ 1 and u₁
     /// drawn to 5.
