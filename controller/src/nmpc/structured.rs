@@ -172,8 +172,8 @@ impl Structured {
         y
     }
 
-    /// S as a dense matrix (what the tests compare with).
-    #[cfg(test)]
+    /// S as a dense matrix (what the tests compare with, and the dense
+    /// path of a structure that does not pay).
     pub fn to_dense(&self) -> DMatrix<f64> {
         let mut s = &self.u * &self.c * self.u.transpose();
         for &((i, j), v) in &self.entries {
@@ -198,9 +198,16 @@ impl Structured {
     /// S factorized, if it is positive definite and A's blocks are small
     /// (module doc).
     pub fn factor(&self) -> Option<StructuredFactor> {
+        self.try_factor().ok()
+    }
+
+    /// [`Structured::factor`], saying why not: the structure cannot tell
+    /// (A's blocks too large, or A not positive definite: the test needs
+    /// it), or S is not positive definite.
+    pub fn try_factor(&self) -> Result<StructuredFactor, Unfactored> {
         let blocks = self.blocks();
         if blocks.iter().any(|b| b.len() > MAX_BLOCK) {
-            return None;
+            return Err(Unfactored::CannotTell);
         }
         let mut at = vec![(0, 0); self.n];
         for (b, members) in blocks.iter().enumerate() {
@@ -222,7 +229,8 @@ impl Structured {
         let factors = dense
             .into_iter()
             .map(|m| m.cholesky())
-            .collect::<Option<Vec<_>>>()?;
+            .collect::<Option<Vec<_>>>()
+            .ok_or(Unfactored::CannotTell)?;
         let mut factor = StructuredFactor {
             blocks,
             factors,
@@ -231,29 +239,45 @@ impl Structured {
             lu: None,
         };
         if self.u.ncols() == 0 {
-            return Some(factor);
+            return Ok(factor);
         }
         let z = factor.block_solve(&self.u);
         let k = &self.c_inv + self.u.tr_mul(&z);
         let k = (&k + k.transpose()) * 0.5;
-        let positive = |m: &DMatrix<f64>| {
-            let eigen = SymmetricEigen::new(m.clone());
-            let top = eigen.eigenvalues.amax();
-            let tiny = eigen
-                .eigenvalues
-                .iter()
-                .any(|l| l.abs() <= 1e-13 * (1.0 + top));
-            (eigen.eigenvalues.iter().filter(|l| **l > 0.0).count(), tiny)
-        };
-        let (k_positive, k_tiny) = positive(&k);
-        let (c_positive, _) = positive(&((&self.c + self.c.transpose()) * 0.5));
+        let (k_positive, k_tiny) = inertia(&k);
+        let (c_positive, _) = inertia(&((&self.c + self.c.transpose()) * 0.5));
         if k_tiny || k_positive != c_positive {
-            return None;
+            return Err(Unfactored::NotPositive);
         }
         factor.z = z;
         factor.lu = Some(k.lu());
-        Some(factor)
+        Ok(factor)
     }
+}
+
+/// Why a [`Structured`] was not factorized.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Unfactored {
+    /// The structure cannot tell: A's blocks are too large, or A is not
+    /// positive definite (the inertia test needs it to be).
+    CannotTell,
+    /// S is not positive definite by K's inertia, or K is too near
+    /// singular to tell. K's small eigenvalues carry the rounding of A⁻¹
+    /// (a star's pivot: 1e-7 beside 1e5): the dense Cholesky found 27 of
+    /// 34 such pivots of a 50-leaf star's CMPC positive definite.
+    NotPositive,
+}
+
+/// A symmetric matrix's count of positive eigenvalues, and whether one is
+/// too small beside the largest to tell its sign.
+fn inertia(m: &DMatrix<f64>) -> (usize, bool) {
+    let eigen = SymmetricEigen::new(m.clone());
+    let top = eigen.eigenvalues.amax();
+    let tiny = eigen
+        .eigenvalues
+        .iter()
+        .any(|l| l.abs() <= 1e-13 * (1.0 + top));
+    (eigen.eigenvalues.iter().filter(|l| **l > 0.0).count(), tiny)
 }
 
 /// A positive definite [`Structured`] factorized.

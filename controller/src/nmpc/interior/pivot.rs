@@ -7,7 +7,7 @@
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
-use crate::nmpc::structured::{Structured, StructuredFactor};
+use crate::nmpc::structured::{Structured, StructuredFactor, Unfactored};
 
 /// Q's factorization: dense, or by its structure (a split node of many
 /// children, [`Pivot::new_structured`]).
@@ -203,9 +203,10 @@ impl Pivot {
 
     /// Factorizes M = [A, Eᵀ; E, −D] for an A known by its structure (a
     /// split node of many children: [`Structured`]), as [`Pivot::new`]
-    /// does a dense one; Err also if the structure does not pay (the
-    /// caller then takes the dense path).
-    pub fn new_structured(a: &Structured, rows: &PivotRows) -> Result<Pivot, WrongInertia> {
+    /// does a dense one; Err(CannotTell) if the structure cannot tell (the
+    /// caller then takes the dense path), Err(NotPositive) if M has not
+    /// the inertia of a convex problem.
+    pub fn new_structured(a: &Structured, rows: &PivotRows) -> Result<Pivot, Unfactored> {
         let PivotRows { e, d, .. } = rows;
         let diagonal = a.diagonal();
         let d_max = d.iter().fold(1e-300f64, |m, v| m.max(*v));
@@ -222,15 +223,21 @@ impl Pivot {
                 let c_inv = DMatrix::from_diagonal(&weights.map(|v| 1.0 / v));
                 q.add_low_rank(&et, &c, &c_inv);
             }
-            if let Some(factor) = q.factor() {
-                return Pivot::with_q(QFactor::Structured(factor), rows, rho);
+            match q.try_factor() {
+                Ok(factor) => {
+                    return Pivot::with_q(QFactor::Structured(factor), rows, rho)
+                        .map_err(|_| Unfactored::NotPositive)
+                }
+                // Another ρ changes the low-rank part only.
+                Err(Unfactored::CannotTell) => return Err(Unfactored::CannotTell),
+                Err(Unfactored::NotPositive) => {}
             }
             if rho >= rho_cap {
                 break;
             }
             rho = (rho * 100.0).min(rho_cap);
         }
-        Err(WrongInertia { block: usize::MAX })
+        Err(Unfactored::NotPositive)
     }
 
     /// The pivot of a factorized Q = A + Eᵀ (2ρ I − ρ² D) E.

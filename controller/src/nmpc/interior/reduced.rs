@@ -6,10 +6,11 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::structure::{Slot, Structure};
-use super::tree::ReducedRow;
+use super::tree::{BlockMatrix, ReducedRow};
 use crate::nmpc::blocks::BlockDynamics;
 use crate::nmpc::linearization::{linearize_with, Curvature, Linearization};
 use crate::nmpc::problem::{Dynamics, Horizon};
+use crate::nmpc::qp::low_rank;
 
 /// The linearization at an iterate, reduced to the inputs.
 pub(super) struct Model {
@@ -145,18 +146,23 @@ pub(super) fn dynamics_multipliers(
 /// W_b = T_bᵀ H_b T_b per block (H: scaled cost Hessian and the weighted
 /// curvature), with T_b = [S_b; I] and H sparse (a diagonal and the
 /// curvature's pairs): W = H_uu + Σ_states d_i s_i s_iᵀ + the pairs' terms,
-/// s_i the state's row of S.
+/// s_i the state's row of S. A block of many more inputs than states (a
+/// split node of many children) is kept by its structure, D + V Q Vᵀ
+/// ([`low_rank`]), never formed.
 pub(super) fn reduced_hessians(
     horizon: &Horizon,
     st: &Structure,
     m: &Model,
     scale: f64,
-) -> Vec<DMatrix<f64>> {
+) -> Vec<BlockMatrix> {
     st.placements
         .iter()
         .enumerate()
         .map(|(b, p)| {
             let nul = p.inputs.len();
+            if low_rank::is_wide(nul, p.states.len()) {
+                return wide_hessian(horizon, st, m, scale, b);
+            }
             let sb = &m.s[b];
             let mut w = DMatrix::<f64>::zeros(nul, nul);
             for (l, &g) in p.inputs.iter().enumerate() {
@@ -206,7 +212,35 @@ pub(super) fn reduced_hessians(
             if let Some(hx) = h_xx {
                 w += sb.tr_mul(&(hx * sb));
             }
-            (&w + w.transpose()) * 0.5
+            BlockMatrix::Dense((&w + w.transpose()) * 0.5)
         })
         .collect()
+}
+
+/// Block b's W by its structure (see [`reduced_hessians`]): H over the
+/// block's states then inputs, split into H_uu's nonzeros, H_ux and H_xx
+/// ([`low_rank::split`]), and reduced by S_b.
+fn wide_hessian(horizon: &Horizon, st: &Structure, m: &Model, scale: f64, b: usize) -> BlockMatrix {
+    let p = &st.placements[b];
+    let nxl = p.states.len();
+    let local = |g: usize| match st.slots[g] {
+        Slot::State { local, .. } => local,
+        Slot::Input { local, .. } => nxl + local,
+    };
+    let weights: Vec<f64> = p
+        .states
+        .iter()
+        .chain(&p.inputs)
+        .map(|&g| scale * horizon.weights[g])
+        .collect();
+    let curvature: Vec<((usize, usize), f64)> = m
+        .lin
+        .parts
+        .iter()
+        .flat_map(|interval| interval[b].curvature.iter())
+        .filter(|(_, h)| *h != 0.0)
+        .map(|&((ga, gb), h)| ((local(ga), local(gb)), h))
+        .collect();
+    let split = low_rank::split(&weights, &curvature, nxl);
+    BlockMatrix::structured(split.reduced(&m.s[b]).structured([]), p.inputs.len())
 }

@@ -2,7 +2,7 @@
 //! barrier update, the Newton system with its inertia correction, and the
 //! filter line search with second-order corrections.
 
-use nalgebra::{DMatrix, DVector};
+use nalgebra::DVector;
 
 use super::direction::{Direction, StepContext};
 use super::filter::{Filter, DELTA_SWITCH, ETA_PHI, GAMMA_PHI, GAMMA_THETA, S_PHI, S_THETA};
@@ -173,7 +173,7 @@ pub(crate) fn solve(
             .map(|b| -(&g_red[b] + &et_lambda[b]))
             .collect();
         for ((bd, zb), s) in st.bounds.iter().zip(&duals.bound).zip(&slacks_b) {
-            a0[bd.block][(bd.local, bd.local)] += zb / s;
+            a0[bd.block].add_symmetric(bd.local, bd.local, zb / s);
             // −∇(−μ ln s) = μ/s · ∂s/∂u.
             rhs_u[bd.block][bd.local] += mu / s * bd.sign();
         }
@@ -188,10 +188,9 @@ pub(crate) fn solve(
             let push = mu / s + zq / s * r;
             for (_, la, aa) in &q.terms {
                 rhs_u[q.block][*la] -= push * aa;
-                for (_, lb, ab) in &q.terms {
-                    a0[q.block][(*la, *lb)] += zq / s * aa * ab;
-                }
             }
+            let row: Vec<(usize, f64)> = q.terms.iter().map(|(_, l, a)| (*l, *a)).collect();
+            a0[q.block].add_row_curvature(zq / s, &row);
         }
         let rhs_l: Vec<f64> = point.c.iter().map(|c| -c).collect();
         // After a perturbed iteration, start from a third of the last
@@ -203,17 +202,7 @@ pub(crate) fn solve(
             0.0
         };
         let factor = loop {
-            let a: Vec<DMatrix<f64>> = a0
-                .iter()
-                .map(|ab| {
-                    let k = ab.nrows();
-                    let mut m = ab + DMatrix::identity(k, k) * delta_w;
-                    for i in 0..k {
-                        m[(i, i)] += prox * ab[(i, i)].abs().max(1e-8);
-                    }
-                    m
-                })
-                .collect();
+            let a: Vec<tree::BlockMatrix> = a0.iter().map(|ab| ab.shifted(delta_w, prox)).collect();
             factorizations += 1;
             match tree::factor(&st.tree, a, &m.rows, &row_delta) {
                 Ok(f) => break Some(f),

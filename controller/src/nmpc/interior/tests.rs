@@ -62,7 +62,9 @@ fn the_reduced_derivatives_match_finite_differences() {
             du.push(v);
         }
         let model_g: f64 = (0..du.len()).map(|b| (&g[b] + &et[b]).dot(&du[b])).sum();
-        let model_h: f64 = (0..du.len()).map(|b| du[b].dot(&(&w[b] * &du[b]))).sum();
+        let model_h: f64 = (0..du.len())
+            .map(|b| du[b].dot(&(w[b].to_dense() * &du[b])))
+            .sum();
         let eps = 1e-3;
         let (lp, lm, l0) = (
             lagrangian(&d, eps),

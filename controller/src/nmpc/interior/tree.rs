@@ -40,6 +40,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::pivot::{Pivot, PivotRows, WrongInertia};
+use crate::nmpc::structured::Structured;
 
 /// A constraint row in the reduced (input) space: its coefficients on the
 /// inputs of one block, or of two blocks.
@@ -137,6 +138,183 @@ impl BlockTree {
     }
 }
 
+/// Entries of a child's rows below this fraction of the row's largest are
+/// round-off ([`BlockMatrix::subtract_update`]).
+const ROUND_OFF: f64 = 1e-13;
+
+/// One block of the system's A: dense, or known by its structure (a split
+/// node of many children, `qp::low_rank::is_wide`: W = D + V Q Vᵀ), whose
+/// children's updates are kept on the columns each touches (a child's own
+/// copies, and the parent's inputs every child's rows reach, such as the
+/// supply temperature's: those move to the low-rank part when the pivot is
+/// factorized, `Structured::split_hub`), so that its pivot costs O(n r²)
+/// instead of O(n³).
+#[derive(Debug, Clone)]
+pub(crate) enum BlockMatrix {
+    /// Every entry.
+    Dense(DMatrix<f64>),
+    /// By its structure, with how many children's updates touch each
+    /// column.
+    Structured {
+        /// The matrix.
+        a: Structured,
+        /// Per column, the children's updates on it.
+        touched: Vec<usize>,
+    },
+}
+
+impl BlockMatrix {
+    /// A block known by its structure, no child's update on it yet.
+    pub fn structured(a: Structured, order: usize) -> Self {
+        BlockMatrix::Structured {
+            a,
+            touched: vec![0; order],
+        }
+    }
+
+    /// Adds `v` to the entries (i, j) and (j, i), once on the diagonal.
+    pub fn add_symmetric(&mut self, i: usize, j: usize, v: f64) {
+        match self {
+            BlockMatrix::Dense(m) => {
+                m[(i, j)] += v;
+                if i != j {
+                    m[(j, i)] += v;
+                }
+            }
+            BlockMatrix::Structured { a, .. } => a.add_entries([((i.min(j), i.max(j)), v)]),
+        }
+    }
+
+    /// Adds w aᵀa for a row a of few nonzeros (local input, coefficient),
+    /// a barrier's curvature of an inequality.
+    pub fn add_row_curvature(&mut self, w: f64, row: &[(usize, f64)]) {
+        match self {
+            BlockMatrix::Dense(m) => {
+                for &(la, aa) in row {
+                    for &(lb, ab) in row {
+                        m[(la, lb)] += w * aa * ab;
+                    }
+                }
+            }
+            BlockMatrix::Structured { a, .. } => {
+                for (x, &(la, aa)) in row.iter().enumerate() {
+                    a.add_entries([((la, la), w * aa * aa)]);
+                    for &(lb, ab) in &row[x + 1..] {
+                        // An off-diagonal entry stands for both triangles;
+                        // a repeated index is on the diagonal twice.
+                        let v = w * aa * ab;
+                        let times = if la == lb { 2.0 } else { 1.0 };
+                        a.add_entries([((la.min(lb), la.max(lb)), times * v)]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The block plus δ I and the proximal term `prox` |A_ii| (at least
+    /// 1e-8) on the diagonal.
+    pub fn shifted(&self, delta: f64, prox: f64) -> BlockMatrix {
+        match self {
+            BlockMatrix::Dense(ab) => {
+                let k = ab.nrows();
+                let mut m = ab + DMatrix::identity(k, k) * delta;
+                for i in 0..k {
+                    m[(i, i)] += prox * ab[(i, i)].abs().max(1e-8);
+                }
+                BlockMatrix::Dense(m)
+            }
+            BlockMatrix::Structured { a, touched } => {
+                let mut m = a.clone();
+                let diagonal = if prox == 0.0 {
+                    DVector::zeros(touched.len())
+                } else {
+                    a.diagonal()
+                };
+                m.add_entries(
+                    diagonal
+                        .iter()
+                        .enumerate()
+                        .map(|(i, d)| ((i, i), delta + prox * d.abs().max(1e-8))),
+                );
+                BlockMatrix::Structured {
+                    a: m,
+                    touched: touched.clone(),
+                }
+            }
+        }
+    }
+
+    /// Subtracts a child's update Fᵀ Y F (F: the child's rows on this
+    /// block's inputs, Y: the multiplier part of the child's M⁻¹ on them),
+    /// symmetrized.
+    fn subtract_update(&mut self, f: &DMatrix<f64>, y: &DMatrix<f64>) {
+        match self {
+            BlockMatrix::Dense(a) => {
+                let update = f.transpose() * (y * f);
+                *a -= (&update + update.transpose()) * 0.5;
+            }
+            BlockMatrix::Structured { a, touched } => {
+                // A row's entries below ROUND_OFF of its largest are the
+                // round-off of the states' sensitivities (1e-32 of it where
+                // the exact value is 0): kept, they would make every
+                // child's update touch every column.
+                let largest: Vec<f64> = f.row_iter().map(|r| r.amax()).collect();
+                let columns: Vec<usize> = (0..f.ncols())
+                    .filter(|&j| {
+                        f.column(j)
+                            .iter()
+                            .zip(&largest)
+                            .any(|(v, m)| v.abs() > ROUND_OFF * m)
+                    })
+                    .collect();
+                let fc = f.select_columns(&columns);
+                let update = fc.transpose() * (y * &fc);
+                for (x, &i) in columns.iter().enumerate() {
+                    touched[i] += 1;
+                    for (z, &j) in columns.iter().enumerate().skip(x) {
+                        a.add_entries([((i, j), -0.5 * (update[(x, z)] + update[(z, x)]))]);
+                    }
+                }
+            }
+        }
+    }
+
+    /// The block's pivot with its `rows`: a structured block by its
+    /// structure, and densely where the structure does not pay or its
+    /// sparse part alone is not positive definite (the structure's inertia
+    /// test needs it to be).
+    fn pivot(self, rows: &PivotRows) -> Result<Pivot, WrongInertia> {
+        match self {
+            BlockMatrix::Dense(a) => Pivot::new(&a, rows),
+            BlockMatrix::Structured { mut a, touched } => {
+                let hub: Vec<usize> = (0..touched.len()).filter(|&i| touched[i] > 1).collect();
+                a.split_hub(&hub);
+                // The structure's test of the inertia is not to be trusted
+                // when it says no (`Unfactored::NotPositive`): the dense
+                // pivot decides then.
+                Pivot::new_structured(&a, rows).or_else(|_| Pivot::new(&a.to_dense(), rows))
+            }
+        }
+    }
+
+    /// Every entry (what the tests compare with).
+    #[cfg(test)]
+    pub fn to_dense(&self) -> DMatrix<f64> {
+        match self {
+            BlockMatrix::Dense(a) => a.clone(),
+            BlockMatrix::Structured { a, .. } => a.to_dense(),
+        }
+    }
+
+    /// Its order.
+    fn order(&self) -> usize {
+        match self {
+            BlockMatrix::Dense(a) => a.nrows(),
+            BlockMatrix::Structured { touched, .. } => touched.len(),
+        }
+    }
+}
+
 /// The factorization of the whole system.
 #[derive(Debug, Clone)]
 pub(crate) struct Factor {
@@ -165,7 +343,7 @@ fn coefficients(all: &[ReducedRow], rows: &[usize], block: usize, n: usize) -> D
 /// block).
 pub(crate) fn factor(
     tree: &BlockTree,
-    mut a: Vec<DMatrix<f64>>,
+    mut a: Vec<BlockMatrix>,
     rows: &[ReducedRow],
     delta: &[f64],
 ) -> Result<Factor, WrongInertia> {
@@ -173,17 +351,18 @@ pub(crate) fn factor(
     let mut nodes: Vec<Option<Pivot>> = vec![None; blocks];
     let mut fs: Vec<DMatrix<f64>> = vec![DMatrix::zeros(0, 0); blocks];
     for &b in &tree.post_order {
-        let n = a[b].nrows();
+        let n = a[b].order();
         let own = &tree.node_rows[b];
         let e = coefficients(rows, own, b, n);
         let d = DVector::from_iterator(own.len(), own.iter().map(|&r| delta[r]));
-        let pivot =
-            Pivot::new(&a[b], &PivotRows::new(e, d)).map_err(|_| WrongInertia { block: b })?;
+        let block = std::mem::replace(&mut a[b], BlockMatrix::Dense(DMatrix::zeros(0, 0)));
+        let pivot = block
+            .pivot(&PivotRows::new(e, d))
+            .map_err(|_| WrongInertia { block: b })?;
         if let Some(p) = tree.parent[b] {
-            let f = coefficients(rows, own, p, a[p].nrows());
+            let f = coefficients(rows, own, p, a[p].order());
             // Parent update −Bᵀ M⁻¹ B = −Fᵀ y_λ F.
-            let update = f.transpose() * (pivot.multiplier_columns() * &f);
-            a[p] -= (&update + update.transpose()) * 0.5;
+            a[p].subtract_update(&f, pivot.multiplier_columns());
             fs[b] = f;
         }
         nodes[b] = Some(pivot);
@@ -302,7 +481,8 @@ mod tests {
         }
         let eigen = nalgebra::SymmetricEigen::new(k.clone());
         let negative = eigen.eigenvalues.iter().filter(|l| **l < 0.0).count();
-        let Ok(factor) = factor(&tree, a.clone(), &rows, &vec![delta; m]) else {
+        let blocks = a.iter().cloned().map(BlockMatrix::Dense).collect();
+        let Ok(factor) = factor(&tree, blocks, &rows, &vec![delta; m]) else {
             assert_ne!(negative, m, "σ = {sigma}: rejected a convex system");
             return (false, indefinite);
         };
@@ -345,6 +525,111 @@ mod tests {
         assert!(carried > 0, "no indefinite block was carried by its rows");
         // Too indefinite for any row to help.
         assert!(!sweep_against_dense(50.0).0);
+    }
+
+    /// A star: a parent of `children` × 3 inputs and 2 of its own (the
+    /// hub every child's rows reach), a row of its own through every
+    /// child's first input, and three edge rows per child, one of them
+    /// also on the hub and carrying round-off (1e-30) on every other
+    /// column, as a sensitivity row does. Returns the blocks' A (the
+    /// parent's W = D + U C Uᵀ as entries and a low-rank part) and the
+    /// rows.
+    fn star(children: usize) -> (Structured, Vec<DMatrix<f64>>, Vec<ReducedRow>) {
+        let value = |i: usize, j: usize, s: f64| ((i * 7 + j * 13 + 3) as f64 * s).sin();
+        let n = 2 + 3 * children;
+        let mut entries: crate::nmpc::structured::Entries = (0..n)
+            .map(|i| ((i, i), 2.0 + value(i, i, 0.3).abs()))
+            .collect();
+        entries.extend(
+            (0..children).map(|c| ((2 + 3 * c + 1, 2 + 3 * c + 2), 0.4 * value(c, 1, 0.7))),
+        );
+        let mut parent = Structured::new(n, entries);
+        let u = DMatrix::from_fn(n, 2, |i, j| 0.2 * value(i, j, 0.11));
+        let c = DMatrix::from_row_slice(2, 2, &[1.5, 0.3, 0.3, 0.8]);
+        let c_inv = c.clone().try_inverse().expect("invertible");
+        parent.add_low_rank(&u, &c, &c_inv);
+        let a: Vec<DMatrix<f64>> = (0..children)
+            .map(|c| {
+                let m = DMatrix::from_fn(3, 3, |i, j| value(i + c, j, 0.5));
+                &m * m.transpose() + DMatrix::identity(3, 3)
+            })
+            .collect();
+        let mut rows = vec![ReducedRow {
+            parts: vec![(
+                0,
+                DVector::from_fn(n, |i, _| {
+                    f64::from(u8::from(i == 0 || (i >= 2 && (i - 2) % 3 == 0)))
+                }),
+            )],
+        }];
+        for c in 0..children {
+            for k in 0..3 {
+                let mut on_parent = DVector::zeros(n);
+                on_parent[2 + 3 * c + k] = -1.0;
+                if k == 1 {
+                    on_parent[0] = 0.5;
+                    on_parent[1] = -0.25;
+                    for i in 2..n {
+                        if on_parent[i] == 0.0 {
+                            on_parent[i] = 1e-30;
+                        }
+                    }
+                }
+                let mut on_child = DVector::zeros(3);
+                on_child[k] = 1.0;
+                on_child[(k + 1) % 3] = 0.1 * value(c, k, 0.9);
+                rows.push(ReducedRow {
+                    parts: vec![(0, on_parent), (1 + c, on_child)],
+                });
+            }
+        }
+        (parent, a, rows)
+    }
+
+    /// The structured parent's sweep solves what the dense one does: its
+    /// children's updates on the columns they touch (the round-off left
+    /// out), the hub moved to the low-rank part.
+    #[test]
+    fn a_structured_split_node_sweeps_as_the_dense_one() {
+        let children = 30;
+        let (parent, a, rows) = star(children);
+        let tree = BlockTree::new(1 + children, &rows).expect("a star");
+        let delta = vec![1e-9; rows.len()];
+        let order = parent.to_dense().nrows();
+        let dense: Vec<BlockMatrix> = std::iter::once(parent.to_dense())
+            .chain(a.iter().cloned())
+            .map(BlockMatrix::Dense)
+            .collect();
+        let structured: Vec<BlockMatrix> = std::iter::once(BlockMatrix::structured(parent, order))
+            .chain(a.iter().cloned().map(BlockMatrix::Dense))
+            .collect();
+        let want_factor = factor(&tree, dense, &rows, &delta).expect("convex");
+        let got_factor = factor(&tree, structured, &rows, &delta).expect("convex");
+        let r_u: Vec<DVector<f64>> = (0..=children)
+            .map(|b| {
+                let size = if b == 0 { order } else { 3 };
+                DVector::from_fn(size, |i, _| ((b * 5 + i) as f64 * 0.37).cos())
+            })
+            .collect();
+        let r_l: Vec<f64> = (0..rows.len()).map(|r| (r as f64 * 0.23).sin()).collect();
+        let (want_u, want_l) = want_factor.solve(&tree, &r_u, &r_l);
+        let (got_u, got_l) = got_factor.solve(&tree, &r_u, &r_l);
+        for (w, g) in want_u.iter().zip(&got_u) {
+            assert!((w - g).amax() < 1e-7 * (1.0 + w.amax()), "{w} {g}");
+        }
+        for (w, g) in want_l.iter().zip(&got_l) {
+            assert!((w - g).abs() < 1e-6 * (1.0 + w.abs()), "{w} {g}");
+        }
+        // And the parent's pivot was taken by its structure: every child's
+        // update reaches its own three columns and the hub only.
+        let mut touched = BlockMatrix::structured(Structured::new(order, Vec::new()), order);
+        let f = coefficients(&rows, &tree.node_rows[1], 0, order);
+        touched.subtract_update(&f, &DMatrix::identity(3, 3));
+        let BlockMatrix::Structured { touched, .. } = touched else {
+            unreachable!("made structured")
+        };
+        let reached: Vec<usize> = (0..order).filter(|&i| touched[i] > 0).collect();
+        assert_eq!(reached, vec![0, 1, 2, 3, 4]);
     }
 
     #[test]
