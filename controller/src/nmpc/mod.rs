@@ -15,7 +15,7 @@ pub(crate) use blocks::{reduce_single, reduce_wide};
 /// The structure of a split node's reduced Hessian (`qp::low_rank`).
 pub(crate) mod qp_structure {
     pub(crate) use super::qp::low_rank::{is_wide, LowRank, SPARSE_ROW};
-    pub(crate) use super::structured::Entries;
+    pub(crate) use super::structured::{reached_columns, Entries};
 }
 pub(crate) use interior::pivot::{Pivot, PivotRows};
 pub use problem::{Block, Discretization, Dynamics, Horizon, LinearRow};

@@ -63,6 +63,27 @@ pub(crate) fn blocks_of(n: usize, pairs: impl Iterator<Item = (usize, usize)>) -
     blocks
 }
 
+/// Entries of a row below this fraction of the row's largest are
+/// round-off ([`reached_columns`]).
+const ROUND_OFF: f64 = 1e-13;
+
+/// The columns a neighbour's rows F reach (its update Fᵀ Y F touches
+/// them): those with an entry above [`ROUND_OFF`] of its row's largest.
+/// The rest are the round-off of the states' sensitivities (1e-32 of a
+/// row where the exact value is 0): kept, they made every child's update
+/// of a star's center reach every input of a step.
+pub(crate) fn reached_columns(f: &DMatrix<f64>) -> Vec<usize> {
+    let largest: Vec<f64> = f.row_iter().map(|r| r.amax()).collect();
+    (0..f.ncols())
+        .filter(|&j| {
+            f.column(j)
+                .iter()
+                .zip(&largest)
+                .any(|(v, m)| v.abs() > ROUND_OFF * m)
+        })
+        .collect()
+}
+
 impl Structured {
     /// A of `n` indices by its `entries`, no low-rank part yet.
     pub fn new(n: usize, entries: Entries) -> Structured {

@@ -40,7 +40,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::pivot::{Pivot, PivotRows, WrongInertia};
-use crate::nmpc::structured::Structured;
+use crate::nmpc::structured::{reached_columns, Structured};
 
 /// A constraint row in the reduced (input) space: its coefficients on the
 /// inputs of one block, or of two blocks.
@@ -137,10 +137,6 @@ impl BlockTree {
         self.parent[b]
     }
 }
-
-/// Entries of a child's rows below this fraction of the row's largest are
-/// round-off ([`BlockMatrix::subtract_update`]).
-const ROUND_OFF: f64 = 1e-13;
 
 /// One block of the system's A: dense, or known by its structure (a split
 /// node of many children, `qp::low_rank::is_wide`: W = D + V Q Vᵀ), whose
@@ -254,19 +250,7 @@ impl BlockMatrix {
                 *a -= (&update + update.transpose()) * 0.5;
             }
             BlockMatrix::Structured { a, touched } => {
-                // A row's entries below ROUND_OFF of its largest are the
-                // round-off of the states' sensitivities (1e-32 of it where
-                // the exact value is 0): kept, they would make every
-                // child's update touch every column.
-                let largest: Vec<f64> = f.row_iter().map(|r| r.amax()).collect();
-                let columns: Vec<usize> = (0..f.ncols())
-                    .filter(|&j| {
-                        f.column(j)
-                            .iter()
-                            .zip(&largest)
-                            .any(|(v, m)| v.abs() > ROUND_OFF * m)
-                    })
-                    .collect();
+                let columns = reached_columns(f);
                 let fc = f.select_columns(&columns);
                 let update = fc.transpose() * (y * &fc);
                 for (x, &i) in columns.iter().enumerate() {

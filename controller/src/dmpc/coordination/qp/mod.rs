@@ -41,7 +41,7 @@ use interior::{boundary, refused_for, Direction, Interior, FAR_OPS};
 use super::parallel;
 use crate::dmpc::carrier::{Carrier, Kind, Reduce};
 use crate::dmpc::subproblem::{Coupling, Sensitivity};
-use crate::nmpc::qp_structure::{Entries, SPARSE_ROW};
+use crate::nmpc::qp_structure::{reached_columns, Entries, SPARSE_ROW};
 use crate::nmpc::{Pivot, PivotRows, SparseRows};
 use models::Topology;
 
@@ -625,9 +625,7 @@ impl CoupledQp<'_> {
         let mut touched = vec![0usize; n];
         for (e, block) in outer {
             let (_, f) = self.coefficient(b, *e);
-            let columns: Vec<usize> = (0..n)
-                .filter(|&j| f.column(j).iter().any(|v| *v != 0.0))
-                .collect();
+            let columns = reached_columns(&f);
             let fc = f.select_columns(&columns);
             let update = fc.transpose() * block * &fc;
             for (x, &i) in columns.iter().enumerate() {
