@@ -625,7 +625,7 @@ impl CoupledQp<'_> {
         let mut touched = vec![0usize; n];
         for (e, block) in outer {
             let (_, f) = self.coefficient(b, *e);
-            let columns = reached_columns(&f);
+            let columns = reached_columns(f);
             let fc = f.select_columns(&columns);
             let update = fc.transpose() * block * &fc;
             for (x, &i) in columns.iter().enumerate() {
