@@ -34,8 +34,7 @@ pub use decmpc::DecMpc;
 pub use dmpc::{AdmmSettings, Dmpc, DmpcTuning};
 pub use error::{problem_bytes, ControllerError, MAX_PROBLEM_BYTES};
 pub use network::{
-    ControlNetwork, ControlNode, DrawForecast, MeasuredState, NodeKind, NodePipes, ReturnOf,
-    Substation,
+    ControlNetwork, ControlNode, DrawForecast, MeasuredState, NodeKind, NodePipes, Substation,
 };
 pub use open_loop::OpenLoop;
 pub use profile::{Profile, ProfileError};

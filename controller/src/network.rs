@@ -70,17 +70,6 @@ pub struct NodePipes {
     pub ret: Pipe,
 }
 
-/// How a demand substation returns its water.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
-#[serde(rename_all = "snake_case")]
-pub enum ReturnOf {
-    /// At its supply temperature less ΔT \[K\]: ṁ = Q / (c_p ΔT).
-    DeltaT(f64),
-    /// At T_r \[K\]: ṁ = Q / (c_p (T_F − T_r)) with T_F the measured supply
-    /// temperature, held over the horizon (ṁ_max below 5 K).
-    Fixed(f64),
-}
-
 /// A node's substation.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "kind", rename_all = "snake_case", deny_unknown_fields)]
@@ -98,7 +87,7 @@ pub enum Substation {
         /// Its heat demand \[W\].
         heat_w: Arc<Profile>,
         /// How it returns its water.
-        rule: ReturnOf,
+        rule: DemandReturn,
         /// The most it draws [kg/s].
         max_flow_kg_s: f64,
     },
@@ -213,7 +202,7 @@ impl From<Network> for ControlNetwork {
 pub enum DrawForecast {
     /// A demand's heat \[W\], and its return rule if the scenario sets one
     /// (else the network's).
-    Demand(Arc<Profile>, Option<ReturnOf>),
+    Demand(Arc<Profile>, Option<DemandReturn>),
     /// A flow [kg/s] and its return temperature \[K\].
     Flow(Arc<Profile>, Arc<Profile>),
 }
@@ -314,10 +303,7 @@ impl ControlNetwork {
                         (Consumer::Demand(d), DrawForecast::Demand(heat, rule)) => {
                             Substation::Demand {
                                 heat_w: Arc::clone(heat),
-                                rule: rule.unwrap_or(match d.rule {
-                                    DemandReturn::DeltaT(dt) => ReturnOf::DeltaT(dt),
-                                    DemandReturn::Fixed(t) => ReturnOf::Fixed(t),
-                                }),
+                                rule: rule.unwrap_or(d.rule),
                                 max_flow_kg_s: d.max_flow_kg_s,
                             }
                         }

@@ -1,14 +1,14 @@
 //! The plant's variables the master reads and writes, by FMU name, and the
 //! check of a decision before it reaches the plant.
 
-use models::graph::Consumer;
+use models::graph::{Consumer, DemandReturn};
 use models::{AnyNetwork, Network};
 
 use super::plausible::{self, Plausible};
 use super::record::{ConsumerPick, NetworkPicks, Picks};
 use super::*;
 use crate::scenario::producer_mode_name;
-use crate::scenario::{ConsumerInput, ReturnRule};
+use crate::scenario::ConsumerInput;
 
 /// Value references and positions the loop needs, looked up by name once.
 #[derive(Debug)]
@@ -445,10 +445,10 @@ fn graph_parts(lookup: &Lookup<'_>, scenario: &Scenario) -> Result<Parts, Failur
                 inputs.push(lookup.input(&format!("{n}.Q_flow_set"))?);
                 driven.push(Driven::Draw(k));
                 match rule {
-                    Some(ReturnRule::DeltaT(dt)) => {
+                    Some(DemandReturn::DeltaT(dt)) => {
                         starts.push((lookup.parameter(&format!("{n}.dT"))?, *dt));
                     }
-                    Some(ReturnRule::Fixed(t)) => {
+                    Some(DemandReturn::Fixed(t)) => {
                         starts.push((lookup.parameter(&format!("{n}.T_return_fixed"))?, *t));
                     }
                     None => {}

@@ -21,7 +21,7 @@ use std::path::Path;
 use std::sync::Arc;
 
 use controller::Profile;
-use models::graph::Consumer;
+use models::graph::{Consumer, DemandReturn};
 use models::{Graph, Num};
 use serde::Deserialize;
 
@@ -52,15 +52,6 @@ pub struct ConsumerSpec {
     pub flow_kg_s: Option<Signal>,
 }
 
-/// How a demand substation returns its water, as a scenario sets it.
-#[derive(Debug, Clone, Copy, PartialEq)]
-pub enum ReturnRule {
-    /// At the supply temperature less ΔT \[K\].
-    DeltaT(f64),
-    /// At a fixed temperature \[K\].
-    Fixed(f64),
-}
-
 /// What one consumer draws over the run, in SI units.
 #[derive(Debug, Clone, PartialEq)]
 pub enum ConsumerInput {
@@ -69,7 +60,7 @@ pub enum ConsumerInput {
         /// Its heat demand \[W\] (shared by the consumers of one entry).
         heat_w: Arc<Profile>,
         /// Its return rule, if the scenario sets one.
-        rule: Option<ReturnRule>,
+        rule: Option<DemandReturn>,
     },
     /// A flow substation.
     Flow {
@@ -208,7 +199,7 @@ pub fn resolve(
                                 range.expected(),
                             ));
                         }
-                        Some(ReturnRule::DeltaT(dt))
+                        Some(DemandReturn::DeltaT(dt))
                     }
                     (None, Some(value)) => {
                         let c = value.as_f64().ok_or_else(|| {
@@ -226,7 +217,7 @@ pub fn resolve(
                                 Bounds::WATER.expected(),
                             ));
                         }
-                        Some(ReturnRule::Fixed(Bounds::WATER.to_si(c)))
+                        Some(DemandReturn::Fixed(Bounds::WATER.to_si(c)))
                     }
                     (None, None) => None,
                 };

@@ -28,13 +28,13 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-use ::controller::{ControlNetwork, DrawForecast, OpenLoop, Profile, ReturnOf};
+use ::controller::{ControlNetwork, DrawForecast, OpenLoop, Profile};
 use models::graph::Consumer;
 use models::{AnyNetwork, Graph, Network, Num, ProducerMode, Topology};
 use serde::Deserialize;
 
 pub use bounds::Bounds;
-pub use consumers::{ConsumerInput, ConsumerSignals, ConsumerSpec, ReturnRule, EVERY_CONSUMER};
+pub use consumers::{ConsumerInput, ConsumerSignals, ConsumerSpec, EVERY_CONSUMER};
 pub use controller::{
     BuiltController, ControllerConfig, ControllerSpec, DecMpcSpec, DmpcSpec, OpenLoopSpec,
 };
@@ -623,13 +623,9 @@ impl Scenario {
             .iter()
             .map(|c| {
                 let forecast = match &c.input {
-                    ConsumerInput::Demand { heat_w, rule } => DrawForecast::Demand(
-                        Arc::clone(heat_w),
-                        rule.map(|r| match r {
-                            ReturnRule::DeltaT(dt) => ReturnOf::DeltaT(dt),
-                            ReturnRule::Fixed(t) => ReturnOf::Fixed(t),
-                        }),
-                    ),
+                    ConsumerInput::Demand { heat_w, rule } => {
+                        DrawForecast::Demand(Arc::clone(heat_w), *rule)
+                    }
                     ConsumerInput::Flow {
                         flow_kg_s,
                         return_k,

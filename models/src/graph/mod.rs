@@ -149,8 +149,10 @@ pub struct BuildingSubstation {
     pub friction_factor: f64,
 }
 
-/// How a demand substation returns its water (SPEC §7.2).
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// How a demand substation returns its water (SPEC §7.2): in the plant,
+/// the controllers' forecasts and the scenario's consumers alike.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
 pub enum DemandReturn {
     /// At the supply temperature less ΔT \[K\]: ṁ = Q / (c_p ΔT).
     DeltaT(f64),

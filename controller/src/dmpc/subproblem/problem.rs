@@ -6,7 +6,8 @@ use models::thermal::{Inflow, Volume};
 use models::{BuildingCoefficients, BuildingFlows, SegmentTemps, Topology, Water};
 use serde::{Deserialize, Serialize};
 
-use crate::network::{ControlNetwork, ControlNode, NodeKind, ReturnOf, Substation};
+use crate::network::{ControlNetwork, ControlNode, NodeKind, Substation};
+use models::graph::DemandReturn;
 
 use super::coupling::{add_quadratic, Coupling, Message, Penalties, Side};
 use crate::dmpc::host::{AgentData, ProducerLimits};
@@ -516,8 +517,8 @@ impl BuildingProblem {
             }) => {
                 let supply_k = measured_k.get(F).copied().unwrap_or(f64::NAN);
                 let (dt, returns) = match *rule {
-                    ReturnOf::DeltaT(dt) => (dt, DrawReturn::BelowSupply(dt)),
-                    ReturnOf::Fixed(t) => (supply_k - t, DrawReturn::At(vec![t; k])),
+                    DemandReturn::DeltaT(dt) => (dt, DrawReturn::BelowSupply(dt)),
+                    DemandReturn::Fixed(t) => (supply_k - t, DrawReturn::At(vec![t; k])),
                 };
                 let flow = |q: f64| {
                     let m = if dt < models::MIN_DEMAND_DELTA_T_K {
