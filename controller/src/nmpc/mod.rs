@@ -15,7 +15,7 @@ pub(crate) use blocks::{reduce_single, reduce_wide};
 /// The structure of a split node's reduced Hessian (`qp::low_rank`).
 pub(crate) mod qp_structure {
     pub(crate) use super::qp::low_rank::{is_wide, LowRank, SPARSE_ROW};
-    pub(crate) use super::structured::{reached_columns, Entries};
+    pub(crate) use super::structured::{update_entries, Entries};
 }
 pub(crate) use interior::pivot::{Pivot, PivotRows};
 pub use problem::{Block, Discretization, Dynamics, Horizon, LinearRow};
@@ -27,3 +27,4 @@ pub use sqp::{
 
 #[cfg(test)]
 pub(crate) use linearization::{linearize, residual as residual_for_tests};
+

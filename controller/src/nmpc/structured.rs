@@ -67,12 +67,29 @@ pub(crate) fn blocks_of(n: usize, pairs: impl Iterator<Item = (usize, usize)>) -
 /// round-off ([`reached_columns`]).
 const ROUND_OFF: f64 = 1e-13;
 
+/// A neighbour's update −Fᵀ Y F (F: its rows on this node's inputs, Y
+/// symmetrized) as entries on the columns F reaches, and those columns
+/// (each node counts how many neighbours reach a column: those reached
+/// by more than one go to the low-rank part, `Structured::split_hub`).
+pub(crate) fn update_entries(f: &DMatrix<f64>, y: &DMatrix<f64>) -> (Vec<usize>, Entries) {
+    let columns = reached_columns(f);
+    let fc = f.select_columns(&columns);
+    let update = fc.transpose() * y * &fc;
+    let mut entries = Vec::new();
+    for (x, &i) in columns.iter().enumerate() {
+        for (z, &j) in columns.iter().enumerate().skip(x) {
+            entries.push(((i, j), -0.5 * (update[(x, z)] + update[(z, x)])));
+        }
+    }
+    (columns, entries)
+}
+
 /// The columns a neighbour's rows F reach (its update Fᵀ Y F touches
 /// them): those with an entry above [`ROUND_OFF`] of its row's largest.
 /// The rest are the round-off of the states' sensitivities (1e-32 of a
 /// row where the exact value is 0): kept, they made every child's update
 /// of a star's center reach every input of a step.
-pub(crate) fn reached_columns(f: &DMatrix<f64>) -> Vec<usize> {
+fn reached_columns(f: &DMatrix<f64>) -> Vec<usize> {
     let largest: Vec<f64> = f.row_iter().map(|r| r.amax()).collect();
     (0..f.ncols())
         .filter(|&j| {

@@ -203,9 +203,9 @@ impl Pivot {
 
     /// Factorizes M = [A, Eᵀ; E, −D] for an A known by its structure (a
     /// split node of many children: [`Structured`]), as [`Pivot::new`]
-    /// does a dense one; Err(CannotTell) if the structure cannot tell (the
-    /// caller then takes the dense path), Err(NotPositive) if M has not
-    /// the inertia of a convex problem.
+    /// does a dense one; Err(CannotTell) if the structure cannot tell,
+    /// Err(NotPositive) if its test says M has not the inertia of a convex
+    /// problem (a no the dense path may overturn).
     pub fn new_structured(a: &Structured, rows: &PivotRows) -> Result<Pivot, Unfactored> {
         let PivotRows { e, d, .. } = rows;
         let diagonal = a.diagonal();

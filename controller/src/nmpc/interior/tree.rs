@@ -40,7 +40,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::pivot::{Pivot, PivotRows, WrongInertia};
-use crate::nmpc::structured::{reached_columns, Structured};
+use crate::nmpc::structured::{update_entries, Structured};
 
 /// A constraint row in the reduced (input) space: its coefficients on the
 /// inputs of one block, or of two blocks.
@@ -250,23 +250,17 @@ impl BlockMatrix {
                 *a -= (&update + update.transpose()) * 0.5;
             }
             BlockMatrix::Structured { a, touched } => {
-                let columns = reached_columns(f);
-                let fc = f.select_columns(&columns);
-                let update = fc.transpose() * (y * &fc);
-                for (x, &i) in columns.iter().enumerate() {
-                    touched[i] += 1;
-                    for (z, &j) in columns.iter().enumerate().skip(x) {
-                        a.add_entries([((i, j), -0.5 * (update[(x, z)] + update[(z, x)]))]);
-                    }
-                }
+                let (columns, entries) = update_entries(f, y);
+                columns.iter().for_each(|&i| touched[i] += 1);
+                a.add_entries(entries);
             }
         }
     }
 
     /// The block's pivot with its `rows`: a structured block by its
-    /// structure, and densely where the structure does not pay or its
-    /// sparse part alone is not positive definite (the structure's inertia
-    /// test needs it to be).
+    /// structure, and densely wherever the structure says no (it does not
+    /// pay, its sparse part alone is not positive definite, or its test of
+    /// the inertia rejects the pivot).
     fn pivot(self, rows: &PivotRows) -> Result<Pivot, WrongInertia> {
         match self {
             BlockMatrix::Dense(a) => Pivot::new(&a, rows),

@@ -41,7 +41,7 @@ use interior::{boundary, refused_for, Direction, Interior, FAR_OPS};
 use super::parallel;
 use crate::dmpc::carrier::{Carrier, Kind, Reduce};
 use crate::dmpc::subproblem::{Coupling, Sensitivity};
-use crate::nmpc::qp_structure::{reached_columns, Entries, SPARSE_ROW};
+use crate::nmpc::qp_structure::{update_entries, Entries, SPARSE_ROW};
 use crate::nmpc::{Pivot, PivotRows, SparseRows};
 use models::Topology;
 
@@ -625,15 +625,9 @@ impl CoupledQp<'_> {
         let mut touched = vec![0usize; n];
         for (e, block) in outer {
             let (_, f) = self.coefficient(b, *e);
-            let columns = reached_columns(f);
-            let fc = f.select_columns(&columns);
-            let update = fc.transpose() * block * &fc;
-            for (x, &i) in columns.iter().enumerate() {
-                touched[i] += 1;
-                for (y, &j) in columns.iter().enumerate().skip(x) {
-                    extra.push(((i, j), -0.5 * (update[(x, y)] + update[(y, x)])));
-                }
-            }
+            let (columns, entries) = update_entries(f, block);
+            columns.iter().for_each(|&i| touched[i] += 1);
+            extra.extend(entries);
         }
         let mut a = structure.structured(extra);
         if !dense_rows.is_empty() {
