@@ -28,3 +28,22 @@ pub use sqp::{
 #[cfg(test)]
 pub(crate) use linearization::{linearize, residual as residual_for_tests};
 
+/// ẋ = u₀ − x, one state and `inputs` inputs (u₀ the only one in the
+/// rate): the smallest model a solver's test needs.
+#[cfg(test)]
+pub(crate) struct FirstOrder {
+    pub inputs: usize,
+}
+
+#[cfg(test)]
+impl Dynamics for FirstOrder {
+    fn state_count(&self) -> usize {
+        1
+    }
+    fn input_count(&self) -> usize {
+        self.inputs
+    }
+    fn rate(&self, _: usize, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        dx[0] = u[0] - x[0];
+    }
+}

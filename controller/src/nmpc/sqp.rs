@@ -522,25 +522,12 @@ fn within_bounds(horizon: &Horizon, z: &[f64], tol: f64) -> bool {
 mod tests {
     use super::*;
     use crate::nmpc::problem::LinearRow;
-
-    /// ẋ = u₀ − x, with u₀ = u₁ (a balance of inputs alone), u₀ ≤ 1 and u₁
-    /// drawn to 5.
-    struct Follow;
-
-    impl Dynamics for Follow {
-        fn state_count(&self) -> usize {
-            1
-        }
-        fn input_count(&self) -> usize {
-            2
-        }
-        fn rate(&self, _: usize, x: &[f64], u: &[f64], dx: &mut [f64]) {
-            dx[0] = u[0] - x[0];
-        }
-    }
+    use crate::nmpc::FirstOrder;
 
     #[test]
     fn a_start_whose_clamp_breaks_a_balance_of_inputs_is_not_taken_for_a_solution() {
+        // ẋ = u₀ − x, with u₀ = u₁ (a balance of inputs alone), u₀ ≤ 1 and
+        // u₁ drawn to 5.
         let steps = 2;
         let mut h = Horizon::new(steps, 1.0, 1, 2, vec![0.0]);
         for k in 0..steps {
@@ -556,7 +543,7 @@ mod tests {
         // The guess keeps the balance at u = 3; clamped, u₀ = 1 and u₁ = 3
         // do not. Restoring it costs: the first QP predicts an increase.
         let z0 = [0.0, 0.0, 3.0, 3.0, 3.0, 3.0];
-        let result = Sqp::new().solve(&h, &Follow, &z0, &SqpSettings::default());
+        let result = Sqp::new().solve(&h, &FirstOrder { inputs: 2 }, &z0, &SqpSettings::default());
         assert_eq!(result.termination, Termination::Converged);
         for k in 0..steps {
             let (u0, u1) = (result.z[steps + 2 * k], result.z[steps + 2 * k + 1]);

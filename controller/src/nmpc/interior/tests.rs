@@ -11,6 +11,7 @@ use super::structure::Structure;
 use super::Unsupported;
 use crate::nmpc::linearization::roll_out;
 use crate::nmpc::problem::{Dynamics, Horizon};
+use crate::nmpc::FirstOrder;
 
 /// A recorded CMPC instance of paper-3 (its model, horizon and start).
 fn paper_instance() -> crate::CmpcInstance {
@@ -86,21 +87,11 @@ fn the_reduced_derivatives_match_finite_differences() {
 
 #[test]
 fn a_single_block_model_is_left_to_the_sqp() {
-    struct One;
-    impl Dynamics for One {
-        fn state_count(&self) -> usize {
-            1
-        }
-        fn input_count(&self) -> usize {
-            1
-        }
-        fn rate(&self, _: usize, x: &[f64], u: &[f64], dx: &mut [f64]) {
-            dx[0] = u[0] - x[0];
-        }
-    }
     let h = Horizon::new(2, 1.0, 1, 1, vec![0.0]);
     assert_eq!(
-        Structure::new(&h, &One).map(|_| ()).expect_err("one block"),
+        Structure::new(&h, &FirstOrder { inputs: 1 })
+            .map(|_| ())
+            .expect_err("one block"),
         Unsupported::SingleBlock
     );
 }
