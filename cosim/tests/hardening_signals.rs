@@ -157,14 +157,14 @@ fn a_run_whose_out_was_deleted_under_it_says_so_at_the_end() {
 }
 
 /// Item 11: an interrupt takes effect inside a controller's step. A star
-/// of 50 leaves under DMPC takes seconds for its first decision; a SIGTERM
+/// of 100 leaves under DMPC takes 20 s for its first decision; a SIGTERM
 /// sent a second into it stops the solves there:
 /// the run ends interrupted with no step taken (before, the step ran to
 /// its end first).
 #[test]
 fn a_signal_inside_a_long_controller_step_stops_it_there() {
     let tmp = tempfile::tempdir().expect("temp dir");
-    let star = tmp.path().join("star-50.json");
+    let star = tmp.path().join("star-100.json");
     let template = common::repo().join("scenarios/networks/paper-3.json");
     let utf8 = |p: &Path| p.to_str().expect("UTF-8").to_owned();
     let written = common::limited::run_limited(
@@ -174,7 +174,7 @@ fn a_signal_inside_a_long_controller_step_stops_it_there() {
             "--depth",
             "2",
             "--branching",
-            "50",
+            "100",
             "--template",
             &utf8(&template),
             "--out",
@@ -186,8 +186,8 @@ fn a_signal_inside_a_long_controller_step_stops_it_there() {
     let scenario = scenario_copy(tmp.path(), "scenarios/tree/dmpc-40-10h.json", |v| {
         v["network"] = utf8(&star).into();
         v["initial"]["buildings_c"] = 16.into();
-        v["producer"]["initial_flow_kg_s"] = 255.into();
-        v["controller"]["tuning"]["rate_limits"]["flow_kg_s"] = 34.into();
+        v["producer"]["initial_flow_kg_s"] = 505.into();
+        v["controller"]["tuning"]["rate_limits"]["flow_kg_s"] = 67.into();
         v["duration_s"] = 3600.into();
         v["output"]["plots"] = false.into();
     });

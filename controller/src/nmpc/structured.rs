@@ -7,7 +7,16 @@
 //! of low rank): factorizing S by its structure costs O(n r²) instead of
 //! the dense O(n³).
 //!
-//! [`Structured::factor`] factorizes A block by block and solves S by the
+//! The indices every block touches (a split node's own supply temperature
+//! and inflow, which all its children's updates reach) are A's *hub*: A
+//! is then an arrowhead, its blocks and a dense border, factorized by the
+//! blocks' Choleskys and the hub's Schur complement (exactly as a dense
+//! Cholesky that takes the hub last). Kept as a low-rank part instead (X
+//! E_hᵀ + E_h Xᵀ), the hub's Schur complement is the small difference of
+//! two large numbers inside K, whose eigenvalues lose it: the inertia test
+//! then said no to pivots the dense Cholesky found positive definite.
+//!
+//! [`Structured::factor`] factorizes A so and solves S by the
 //! Woodbury identity, S⁻¹ b = A⁻¹ b − Z K⁻¹ Uᵀ A⁻¹ b with Z = A⁻¹ U and
 //! K = C⁻¹ + Uᵀ Z, and reads off whether S is positive definite from
 //! Haynsworth's inertia additivity on [A, U; Uᵀ, −C⁻¹]: with A positive
@@ -32,6 +41,8 @@ pub(crate) struct Structured {
     u: DMatrix<f64>,
     c: DMatrix<f64>,
     c_inv: DMatrix<f64>,
+    /// The border of the arrowhead ([`Structured::split_hub`]), sorted.
+    hub: Vec<usize>,
 }
 
 /// Disjoint sets of indices, joined by a pattern of nonzeros.
@@ -110,6 +121,7 @@ impl Structured {
             u: DMatrix::zeros(n, 0),
             c: DMatrix::zeros(0, 0),
             c_inv: DMatrix::zeros(0, 0),
+            hub: Vec::new(),
         }
     }
 
@@ -141,45 +153,16 @@ impl Structured {
         self.entries.extend(entries);
     }
 
-    /// Moves A's entries between the indices `hub` and the others into
-    /// the low-rank part (X E_hᵀ + E_h Xᵀ, rank 2 |hub|), so that the hub
-    /// does not join every block it touches into one.
+    /// Makes the indices `hub` the border of an arrowhead: A's blocks are
+    /// then joined without them (the hub does not join every block it
+    /// touches into one), and the factorization eliminates the hub last,
+    /// by its Schur complement H = A_hh − A_hb A_bb⁻¹ A_bh. The matrix is
+    /// unchanged.
     pub fn split_hub(&mut self, hub: &[usize]) {
-        if hub.is_empty() {
-            return;
-        }
-        let mut slot = vec![usize::MAX; self.n];
-        for (k, &i) in hub.iter().enumerate() {
-            slot[i] = k;
-        }
-        let h = hub.len();
-        let mut x = DMatrix::zeros(self.n, h);
-        let mut e = DMatrix::zeros(self.n, h);
-        for (k, &i) in hub.iter().enumerate() {
-            e[(i, k)] = 1.0;
-        }
-        self.entries.retain(
-            |&((i, j), v)| match (slot[i] != usize::MAX, slot[j] != usize::MAX) {
-                (true, false) => {
-                    x[(j, slot[i])] += v;
-                    false
-                }
-                (false, true) => {
-                    x[(i, slot[j])] += v;
-                    false
-                }
-                _ => true,
-            },
-        );
-        let mut u = DMatrix::zeros(self.n, 2 * h);
-        u.columns_mut(0, h).copy_from(&x);
-        u.columns_mut(h, h).copy_from(&e);
-        let mut swap = DMatrix::zeros(2 * h, 2 * h);
-        for k in 0..h {
-            swap[(k, h + k)] = 1.0;
-            swap[(h + k, k)] = 1.0;
-        }
-        self.add_low_rank(&u, &swap, &swap);
+        let mut hub = hub.to_vec();
+        hub.sort_unstable();
+        hub.dedup();
+        self.hub = hub;
     }
 
     /// S's diagonal.
@@ -198,13 +181,21 @@ impl Structured {
     }
 
     /// S x.
-    #[cfg(test)]
     pub fn times(&self, x: &DVector<f64>) -> DVector<f64> {
+        let m = DMatrix::from_column_slice(x.len(), 1, x.as_slice());
+        DVector::from_column_slice(self.times_matrix(&m).as_slice())
+    }
+
+    /// S X.
+    fn times_matrix(&self, x: &DMatrix<f64>) -> DMatrix<f64> {
         let mut y = &self.u * (&self.c * self.u.tr_mul(x));
-        for &((i, j), v) in &self.entries {
-            y[i] += v * x[j];
-            if i != j {
-                y[j] += v * x[i];
+        for c in 0..x.ncols() {
+            let (xc, mut yc) = (x.column(c), y.column_mut(c));
+            for &((i, j), v) in &self.entries {
+                yc[i] += v * xc[j];
+                if i != j {
+                    yc[j] += v * xc[i];
+                }
             }
         }
         y
@@ -223,14 +214,34 @@ impl Structured {
         s
     }
 
-    /// A's blocks of indices.
-    fn blocks(&self) -> Vec<Vec<usize>> {
-        blocks_of(self.n, self.entries.iter().map(|&((i, j), _)| (i, j)))
+    /// Where every index sits: in the hub (its place there), or not.
+    fn hub_slots(&self) -> Vec<Option<usize>> {
+        let mut slot = vec![None; self.n];
+        for (k, &i) in self.hub.iter().enumerate() {
+            slot[i] = Some(k);
+        }
+        slot
     }
 
-    /// Whether A's blocks are small enough for the structure to pay.
+    /// A's blocks of indices outside the hub.
+    fn blocks(&self) -> Vec<Vec<usize>> {
+        let slot = self.hub_slots();
+        let inside = |&((i, j), _): &((usize, usize), f64)| slot[i].is_none() && slot[j].is_none();
+        let mut blocks = blocks_of(
+            self.n,
+            self.entries
+                .iter()
+                .filter(|e| inside(e))
+                .map(|&((i, j), _)| (i, j)),
+        );
+        blocks.retain(|b| slot[b[0]].is_none());
+        blocks
+    }
+
+    /// Whether A's blocks (and its hub) are small enough for the structure
+    /// to pay.
     pub fn blocks_fit(&self) -> bool {
-        self.blocks().iter().all(|b| b.len() <= MAX_BLOCK)
+        self.hub.len() <= MAX_BLOCK && self.blocks().iter().all(|b| b.len() <= MAX_BLOCK)
     }
 
     /// S factorized, if it is positive definite and A's blocks are small
@@ -243,25 +254,42 @@ impl Structured {
     /// (A's blocks too large, or A not positive definite: the test needs
     /// it), or S is not positive definite.
     pub fn try_factor(&self) -> Result<StructuredFactor, Unfactored> {
-        let blocks = self.blocks();
-        if blocks.iter().any(|b| b.len() > MAX_BLOCK) {
+        if !self.blocks_fit() {
             return Err(Unfactored::CannotTell);
         }
+        let blocks = self.blocks();
+        let slot = self.hub_slots();
         let mut at = vec![(0, 0); self.n];
         for (b, members) in blocks.iter().enumerate() {
             for (k, &i) in members.iter().enumerate() {
                 at[i] = (b, k);
             }
         }
+        let h = self.hub.len();
         let mut dense: Vec<DMatrix<f64>> = blocks
             .iter()
             .map(|b| DMatrix::zeros(b.len(), b.len()))
             .collect();
+        // A_bh (n × h, zero on the hub's rows) and A_hh.
+        let mut border = DMatrix::zeros(self.n, h);
+        let mut corner = DMatrix::zeros(h, h);
         for &((i, j), v) in &self.entries {
-            let ((b, ki), (_, kj)) = (at[i], at[j]);
-            dense[b][(ki, kj)] += v;
-            if i != j {
-                dense[b][(kj, ki)] += v;
+            match (slot[i], slot[j]) {
+                (None, None) => {
+                    let ((b, ki), (_, kj)) = (at[i], at[j]);
+                    dense[b][(ki, kj)] += v;
+                    if i != j {
+                        dense[b][(kj, ki)] += v;
+                    }
+                }
+                (Some(k), None) => border[(j, k)] += v,
+                (None, Some(k)) => border[(i, k)] += v,
+                (Some(k), Some(l)) => {
+                    corner[(k, l)] += v;
+                    if k != l {
+                        corner[(l, k)] += v;
+                    }
+                }
             }
         }
         let factors = dense
@@ -272,23 +300,44 @@ impl Structured {
         let mut factor = StructuredFactor {
             blocks,
             factors,
-            u: self.u.clone(),
+            hub: self.hub.clone(),
+            border: DMatrix::zeros(self.n, 0),
+            border_solved: DMatrix::zeros(self.n, 0),
+            schur: None,
+            matrix: self.clone(),
             z: DMatrix::zeros(0, 0),
             lu: None,
         };
+        if h > 0 {
+            let solved = factor.block_solve(&border);
+            let schur = &corner - border.tr_mul(&solved);
+            let schur = (&schur + schur.transpose()) * 0.5;
+            factor.schur = Some(schur.cholesky().ok_or(Unfactored::CannotTell)?);
+            factor.border = border;
+            factor.border_solved = solved;
+        }
         if self.u.ncols() == 0 {
             return Ok(factor);
         }
-        let z = factor.block_solve(&self.u);
+        let z = factor.arrow_solve(&self.u);
         let k = &self.c_inv + self.u.tr_mul(&z);
         let k = (&k + k.transpose()) * 0.5;
-        let (k_positive, k_tiny) = inertia(&k);
-        let (c_positive, _) = inertia(&((&self.c + self.c.transpose()) * 0.5));
-        if k_tiny || k_positive != c_positive {
+        let k_positive = positive_eigenvalues(&k);
+        let c_positive = positive_eigenvalues(&((&self.c + self.c.transpose()) * 0.5));
+        if k_positive != c_positive {
             return Err(Unfactored::NotPositive);
         }
         factor.z = z;
         factor.lu = Some(k.lu());
+        // K's small eigenvalues may be lost to rounding (a star's: 1e-9
+        // beside 1e5), and with them the solve: a probe b = S 1 must come
+        // back as 1 (the solves it refused on the stars of 50 and 100
+        // leaves were off by 1e-6 to 1e33).
+        let ones = DVector::from_element(self.n, 1.0);
+        let error = (factor.solve_vector(&self.times(&ones)) - ones).amax();
+        if error.is_nan() || error > PROBE_ERROR {
+            return Err(Unfactored::NotPositive);
+        }
         Ok(factor)
     }
 }
@@ -296,34 +345,37 @@ impl Structured {
 /// Why a [`Structured`] was not factorized.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Unfactored {
-    /// The structure cannot tell: A's blocks are too large, or A is not
-    /// positive definite (the inertia test needs it to be).
+    /// The structure cannot tell: A's blocks (or its hub) are too large,
+    /// or A is not positive definite (the inertia test needs it to be).
     CannotTell,
-    /// S is not positive definite by K's inertia, or K is too near
-    /// singular to tell. K's small eigenvalues carry the rounding of A⁻¹
-    /// (a star's pivot: 1e-7 beside 1e5): the dense Cholesky found 27 of
-    /// 34 such pivots of a 50-leaf star's CMPC positive definite.
+    /// S is not positive definite by K's inertia, or its solve is not
+    /// accurate (K too near singular for its inertia to be read).
     NotPositive,
 }
 
-/// A symmetric matrix's count of positive eigenvalues, and whether one is
-/// too small beside the largest to tell its sign.
-fn inertia(m: &DMatrix<f64>) -> (usize, bool) {
+/// A symmetric matrix's count of positive eigenvalues.
+fn positive_eigenvalues(m: &DMatrix<f64>) -> usize {
     let eigen = SymmetricEigen::new(m.clone());
-    let top = eigen.eigenvalues.amax();
-    let tiny = eigen
-        .eigenvalues
-        .iter()
-        .any(|l| l.abs() <= 1e-13 * (1.0 + top));
-    (eigen.eigenvalues.iter().filter(|l| **l > 0.0).count(), tiny)
+    eigen.eigenvalues.iter().filter(|l| **l > 0.0).count()
 }
+
+/// The largest error of the probe's solve a factorization may leave.
+const PROBE_ERROR: f64 = 1e-6;
 
 /// A positive definite [`Structured`] factorized.
 #[derive(Debug, Clone)]
 pub(crate) struct StructuredFactor {
+    /// A's blocks outside the hub, factorized.
     blocks: Vec<Vec<usize>>,
     factors: Vec<Cholesky<f64, Dyn>>,
-    u: DMatrix<f64>,
+    /// The hub, A_bh (n × h, zero on the hub's rows), A_bb⁻¹ A_bh and the
+    /// hub's Schur complement factorized (none without a hub).
+    hub: Vec<usize>,
+    border: DMatrix<f64>,
+    border_solved: DMatrix<f64>,
+    schur: Option<Cholesky<f64, Dyn>>,
+    /// S itself (its solves are refined by their residual).
+    matrix: Structured,
     /// A⁻¹ U.
     z: DMatrix<f64>,
     /// K = C⁻¹ + Uᵀ A⁻¹ U (none without a low-rank part).
@@ -331,7 +383,8 @@ pub(crate) struct StructuredFactor {
 }
 
 impl StructuredFactor {
-    /// A⁻¹ B, block by block.
+    /// A_bb⁻¹ B on the rows outside the hub, block by block (zero on the
+    /// hub's rows).
     fn block_solve(&self, b: &DMatrix<f64>) -> DMatrix<f64> {
         let mut out = DMatrix::zeros(b.nrows(), b.ncols());
         for (members, chol) in self.blocks.iter().zip(&self.factors) {
@@ -344,13 +397,38 @@ impl StructuredFactor {
         out
     }
 
-    /// S⁻¹ B.
+    /// A⁻¹ B: the blocks, then the hub by its Schur complement H,
+    /// x_h = H⁻¹ (b_h − A_hbᵀ A_bb⁻¹ b_b), x_b = A_bb⁻¹ b_b − A_bb⁻¹ A_bh x_h.
+    fn arrow_solve(&self, b: &DMatrix<f64>) -> DMatrix<f64> {
+        let mut y = self.block_solve(b);
+        let Some(schur) = &self.schur else {
+            return y;
+        };
+        let on_hub = b.select_rows(&self.hub) - self.border.tr_mul(&y);
+        let x_h = schur.solve(&on_hub);
+        y -= &self.border_solved * &x_h;
+        for (k, &i) in self.hub.iter().enumerate() {
+            y.row_mut(i).copy_from(&x_h.row(k));
+        }
+        y
+    }
+
+    /// S⁻¹ B, refined once by its residual B − S X: the Woodbury
+    /// identity subtracts terms larger than its result where the low-rank
+    /// part outweighs A, and ALADIN's rounds feel what that leaves.
     pub fn solve_matrix(&self, b: &DMatrix<f64>) -> DMatrix<f64> {
-        let y = self.block_solve(b);
+        let x = self.solve_once(b);
+        let residual = b - self.matrix.times_matrix(&x);
+        x + self.solve_once(&residual)
+    }
+
+    /// S⁻¹ B by the Woodbury identity.
+    fn solve_once(&self, b: &DMatrix<f64>) -> DMatrix<f64> {
+        let y = self.arrow_solve(b);
         match &self.lu {
             None => y,
             Some(lu) => {
-                let t = self.u.tr_mul(&y);
+                let t = self.matrix.u.tr_mul(&y);
                 let s = lu
                     .solve(&t)
                     .unwrap_or_else(|| DMatrix::zeros(t.nrows(), t.ncols()));
@@ -429,19 +507,64 @@ mod tests {
     }
 
     #[test]
-    fn a_hub_moved_to_the_low_rank_part_leaves_the_matrix_as_it_was() {
+    fn a_hub_split_off_leaves_the_matrix_as_it_was() {
         let mut s = example(6, 4, 2);
         // Every child block touches the hub 18, 19.
         s.add_entries((0..6).flat_map(|c| [((3 * c, 18), 0.5), ((3 * c + 2, 19), -0.25)]));
         let before = s.to_dense();
         s.split_hub(&[18, 19]);
         assert!((s.to_dense() - &before).amax() < 1e-12);
-        let blocks = blocks_of(s.order(), s.entries.iter().map(|&((i, j), _)| (i, j)));
+        let blocks = s.blocks();
         assert!(blocks.iter().all(|b| b.len() <= 3), "{blocks:?}");
         let x = DVector::from_fn(s.order(), |i, _| i as f64);
         let want = before.cholesky().expect("positive definite").solve(&x);
         let got = s.factor().expect("positive definite").solve_vector(&x);
         assert!((&got - &want).amax() < 1e-9 * (1.0 + want.amax()));
+    }
+
+    /// A hub coupled so strongly to 40 soft blocks that its Schur
+    /// complement (`margin`) is about 1e-6 of its diagonal, with a
+    /// positive low-rank part of `rank` 0 or 1.
+    fn strong_hub(margin: f64, rank: usize) -> Structured {
+        let (children, n) = (40, 121);
+        let mut entries: Entries = Vec::new();
+        for c in 0..children {
+            let d = 1e-3 * (1.0 + (c as f64 * 0.37).sin().abs());
+            entries.extend([((3 * c, 3 * c), d), ((3 * c + 1, 3 * c + 1), 2.0 * d)]);
+            entries.extend([((3 * c + 2, 3 * c + 2), 1.0), ((3 * c, 3 * c + 1), 0.5 * d)]);
+            entries.push(((3 * c, 120), 1.0 + 0.1 * c as f64));
+        }
+        let mut s = Structured::new(n, entries.clone());
+        let dense = s.to_dense();
+        let blocks = dense.view((0, 0), (120, 120)).into_owned();
+        let border = dense.view((0, 120), (120, 1)).into_owned();
+        let schur = border.tr_mul(&blocks.cholesky().expect("blocks").solve(&border))[(0, 0)];
+        s.add_entries([((120, 120), schur + margin)]);
+        let u = DMatrix::from_fn(n, rank, |i, _| (i as f64 * 0.7).cos());
+        let c = DMatrix::identity(rank, rank);
+        s.add_low_rank(&u, &c, &c);
+        s.split_hub(&[120]);
+        s
+    }
+
+    #[test]
+    fn a_strongly_coupled_hub_keeps_the_inertia_of_the_dense_cholesky() {
+        let s = strong_hub(1e-1, 1);
+        let dense = s.to_dense();
+        let x = DVector::from_fn(s.order(), |i, _| (i as f64 * 0.21).cos());
+        let want = dense.cholesky().expect("positive definite").solve(&x);
+        let got = s
+            .factor()
+            .expect("positive definite by its structure too")
+            .solve_vector(&x);
+        assert!(
+            (&got - &want).amax() < 1e-6 * want.amax(),
+            "{}",
+            (&got - &want).amax()
+        );
+        let not = strong_hub(-1e-1, 0);
+        assert!(not.to_dense().cholesky().is_none());
+        assert!(not.factor().is_none());
     }
 
     #[test]

@@ -14,7 +14,7 @@ use crate::nmpc::structured::{Structured, StructuredFactor, Unfactored};
 #[derive(Debug, Clone)]
 enum QFactor {
     Dense(Cholesky<f64, Dyn>),
-    Structured(StructuredFactor),
+    Structured(Box<StructuredFactor>),
 }
 
 impl QFactor {
@@ -213,11 +213,23 @@ impl Pivot {
         let scale = diagonal.iter().fold(1.0f64, |m, v| m.max(v.abs()));
         let e_norm = e.iter().fold(0.0f64, |m, v| m.max(v.abs())).max(1e-300);
         let rho_cap = 0.25 / d_max;
+        // ρ = 0 first (Q = A, the rows kept out of the low-rank part), then
+        // the dense path's: the rows' weight 2ρ, of the order of A's
+        // largest entry, swamps its smallest (2e-4 beside 1e8 on a star),
+        // and the Woodbury solve then loses Q⁻¹ Eᵀ to cancellation.
+        let mut rhos = vec![0.0];
         let mut rho = (scale / (e_norm * e_norm)).min(rho_cap);
-        let et = e.transpose();
         for _ in 0..4 {
+            rhos.push(rho);
+            if rho >= rho_cap {
+                break;
+            }
+            rho = (rho * 100.0).min(rho_cap);
+        }
+        let et = e.transpose();
+        for rho in rhos {
             let mut q = a.clone();
-            if e.nrows() > 0 {
+            if e.nrows() > 0 && rho > 0.0 {
                 let weights = d.map(|v| rho * (2.0 - rho * v));
                 let c = DMatrix::from_diagonal(&weights);
                 let c_inv = DMatrix::from_diagonal(&weights.map(|v| 1.0 / v));
@@ -225,17 +237,13 @@ impl Pivot {
             }
             match q.try_factor() {
                 Ok(factor) => {
-                    return Pivot::with_q(QFactor::Structured(factor), rows, rho)
+                    return Pivot::with_q(QFactor::Structured(Box::new(factor)), rows, rho)
                         .map_err(|_| Unfactored::NotPositive)
                 }
                 // Another ρ changes the low-rank part only.
                 Err(Unfactored::CannotTell) => return Err(Unfactored::CannotTell),
                 Err(Unfactored::NotPositive) => {}
             }
-            if rho >= rho_cap {
-                break;
-            }
-            rho = (rho * 100.0).min(rho_cap);
         }
         Err(Unfactored::NotPositive)
     }
@@ -339,6 +347,7 @@ impl Pivot {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::nmpc::structured::Entries;
 
     /// A pivot of a building's shape (28 inputs, 8 local rows with a tiny
     /// regularization, 16 edge rows), with a deterministic fill.
@@ -390,6 +399,55 @@ mod tests {
             kept.substitute(forward.clone(), edge.clone(), &q),
             full.substitute(forward, edge, &q)
         );
+    }
+
+    /// A star's pivot: 40 children's blocks of 3 inputs whose diagonals
+    /// run from 2e-4 to 1e8 (a barrier's), a hub of 2 every child touches,
+    /// and 2 rows through every child's first input and the hub, barely
+    /// regularized.
+    fn star_pivot() -> (Structured, PivotRows) {
+        let (children, n) = (40, 122);
+        let mut entries: Entries = Vec::new();
+        for c in 0..children {
+            let grade = 10f64.powf(-3.7 + 12.0 * (c as f64 / (children - 1) as f64));
+            let i = 3 * c;
+            entries.extend([
+                ((i, i), grade),
+                ((i + 1, i + 1), 1.0),
+                ((i + 2, i + 2), 678.0),
+            ]);
+            entries.extend([((i, i + 1), 0.1 * grade.min(1.0)), ((i + 1, 120), 0.2)]);
+            entries.push(((i + 2, 121), -0.3));
+        }
+        entries.extend([((120, 120), 50.0), ((121, 121), 80.0), ((120, 121), 1.0)]);
+        let mut a = Structured::new(n, entries);
+        a.split_hub(&[120, 121]);
+        let e = DMatrix::from_fn(2, n, |r, j| match (r, j) {
+            (0, j) if j < 120 && j % 3 == 0 => 1.0,
+            (1, j) if j < 120 && j % 3 == 1 => -1.0,
+            (0, 120) | (1, 121) => -1.0,
+            _ => 0.0,
+        });
+        (a, PivotRows::new(e, DVector::from_element(2, 1e-9)))
+    }
+
+    #[test]
+    fn a_graded_star_pivot_is_taken_by_its_structure_and_solves_it() {
+        let (a, rows) = star_pivot();
+        let dense = Pivot::new(&a.to_dense(), &rows).expect("convex");
+        let structured = Pivot::new_structured(&a, &rows).expect("convex by its structure too");
+        let r_u = DVector::from_fn(a.order(), |i, _| (i as f64 * 0.37).sin());
+        let r_l = DVector::from_fn(2, |i, _| 1.0 + i as f64);
+        // The residual of M [u; λ] = [r_u; r_l] on the inputs.
+        let m = a.to_dense();
+        let residual =
+            |(u, l): (DVector<f64>, DVector<f64>)| (&m * u + rows.e.transpose() * l - &r_u).amax();
+        let dense_residual = residual(dense.solve_vector(&r_u, &r_l));
+        let structured_residual = residual(structured.solve_vector(&r_u, &r_l));
+        // The dense pivot's ρ (1e8, of A's largest entry) costs it digits:
+        // its residual is 1e-4; the structure's, at ρ = 0, is round-off.
+        assert!(structured_residual < 1e-12, "{structured_residual:e}");
+        assert!(structured_residual < dense_residual, "{dense_residual:e}");
     }
 
     #[test]

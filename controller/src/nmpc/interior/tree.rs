@@ -142,8 +142,8 @@ impl BlockTree {
 /// node of many children, `qp::low_rank::is_wide`: W = D + V Q Vᵀ), whose
 /// children's updates are kept on the columns each touches (a child's own
 /// copies, and the parent's inputs every child's rows reach, such as the
-/// supply temperature's: those move to the low-rank part when the pivot is
-/// factorized, `Structured::split_hub`), so that its pivot costs O(n r²)
+/// supply temperature's: those are the hub, eliminated last when the pivot
+/// is factorized, `Structured::split_hub`), so that its pivot costs O(n r²)
 /// instead of O(n³).
 #[derive(Debug, Clone)]
 pub(crate) enum BlockMatrix {
@@ -566,7 +566,7 @@ mod tests {
 
     /// The structured parent's sweep solves what the dense one does: its
     /// children's updates on the columns they touch (the round-off left
-    /// out), the hub moved to the low-rank part.
+    /// out), the hub eliminated last.
     #[test]
     fn a_structured_split_node_sweeps_as_the_dense_one() {
         let children = 30;

@@ -594,7 +594,7 @@ impl CoupledQp<'_> {
     /// outer neighbour's update −Fᵀ B F (`outer`: its edge and block) on
     /// the columns F touches (its own copies of that neighbour's quantities, and the inputs every
     /// neighbour's rows touch, such as the supply temperature's: those
-    /// move to the low-rank part, `Structured::split_hub`). None if the
+    /// are the hub, eliminated last, `Structured::split_hub`). None if the
     /// building has no structure or the pivot has not the inertia of a
     /// convex problem by it (the dense path then corrects it).
     fn structured_pivot(
