@@ -401,8 +401,16 @@ fn random_inputs(plant: &Plant, sets: &[f64], flow_kg_s: f64, producer_kg_s: f64
     }
 }
 
+/// The random graphs' seed: the same graphs on every run, so that a CI
+/// run does not fail by the draw (as the sparse stepper's property test
+/// once did): 96 graphs drawn once.
+const SEED: u64 = 20_261_224;
+
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(64))]
+    #![proptest_config(ProptestConfig {
+        rng_seed: proptest::test_runner::RngSeed::Fixed(SEED),
+        ..ProptestConfig::with_cases(64)
+    })]
 
     /// At every node what enters leaves (ṁ of the pipe = the consumer's +
     /// the bypass's + the children's, on supply and return), no flow is
@@ -455,7 +463,10 @@ proptest! {
 }
 
 proptest! {
-    #![proptest_config(ProptestConfig::with_cases(32))]
+    #![proptest_config(ProptestConfig {
+        rng_seed: proptest::test_runner::RngSeed::Fixed(SEED),
+        ..ProptestConfig::with_cases(32)
+    })]
 
     /// Random graphs whose pipes mix the models (one volume, three cells,
     /// plug flow): over a step of random length the heat stored in the

@@ -19,9 +19,11 @@
 //! [`Structured::factor`] factorizes A so and solves S by the
 //! Woodbury identity, S⁻¹ b = A⁻¹ b − Z K⁻¹ Uᵀ A⁻¹ b with Z = A⁻¹ U and
 //! K = C⁻¹ + Uᵀ Z, and reads off whether S is positive definite from
-//! Haynsworth's inertia additivity on [A, U; Uᵀ, −C⁻¹]: with A positive
-//! definite, In(S) + In(−C⁻¹) = In(A) + In(−K), so S is positive definite
-//! exactly when K has as many positive eigenvalues as C and none zero.
+//! Haynsworth's inertia additivity on [A, U; Uᵀ, −C⁻¹]: with A
+//! nonsingular, In(S) + In(−C⁻¹) = In(A) + In(−K), so S is positive
+//! definite exactly when K has as many negative eigenvalues as C and A
+//! together, and none zero. A's blocks must be positive definite; its
+//! negative eigenvalues are then those of the hub's Schur complement.
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn, SymmetricEigen, LU};
 
@@ -308,33 +310,50 @@ impl Structured {
             z: DMatrix::zeros(0, 0),
             lu: None,
         };
+        // The hub's Schur complement may be indefinite (the curvature of
+        // the node's own products ṁ_F T_in) where S is not: A's inertia is
+        // then the blocks' n − |hub| positives and H's.
+        let mut hub_negative = 0;
         if h > 0 {
             let solved = factor.block_solve(&border);
             let schur = &corner - border.tr_mul(&solved);
-            let schur = (&schur + schur.transpose()) * 0.5;
-            factor.schur = Some(schur.cholesky().ok_or(Unfactored::CannotTell)?);
+            let eigen = SymmetricEigen::new((&schur + schur.transpose()) * 0.5);
+            let top = eigen.eigenvalues.amax();
+            if !top.is_finite() || eigen.eigenvalues.iter().any(|l| l.abs() <= 1e-13 * top) {
+                return Err(Unfactored::CannotTell);
+            }
+            hub_negative = eigen.eigenvalues.iter().filter(|l| **l < 0.0).count();
+            factor.schur = Some(eigen);
             factor.border = border;
             factor.border_solved = solved;
         }
         if self.u.ncols() == 0 {
-            return Ok(factor);
+            return if hub_negative == 0 {
+                Ok(factor)
+            } else {
+                Err(Unfactored::NotPositive)
+            };
         }
         let z = factor.arrow_solve(&self.u);
         let k = &self.c_inv + self.u.tr_mul(&z);
         let k = (&k + k.transpose()) * 0.5;
         let k_positive = positive_eigenvalues(&k);
         let c_positive = positive_eigenvalues(&((&self.c + self.c.transpose()) * 0.5));
-        if k_positive != c_positive {
+        if k_positive + hub_negative != c_positive {
             return Err(Unfactored::NotPositive);
         }
         factor.z = z;
         factor.lu = Some(k.lu());
         // K's small eigenvalues may be lost to rounding (a star's: 1e-9
-        // beside 1e5), and with them the solve: a probe b = S 1 must come
-        // back as 1 (the solves it refused on the stars of 50 and 100
-        // leaves were off by 1e-6 to 1e33).
+        // beside 1e5), and with them the solve: a probe's residual, b = S 1
+        // solved, must be of the rounding a dense Cholesky leaves (its
+        // backward error, the residual over S's largest entry — its
+        // diagonal's — times x's).
         let ones = DVector::from_element(self.n, 1.0);
-        let error = (factor.solve_vector(&self.times(&ones)) - ones).amax();
+        let b = self.times(&ones);
+        let x = factor.solve_vector(&b);
+        let largest = self.diagonal().amax();
+        let error = (self.times(&x) - &b).amax() / (largest * x.amax());
         if error.is_nan() || error > PROBE_ERROR {
             return Err(Unfactored::NotPositive);
         }
@@ -346,7 +365,8 @@ impl Structured {
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(crate) enum Unfactored {
     /// The structure cannot tell: A's blocks (or its hub) are too large,
-    /// or A is not positive definite (the inertia test needs it to be).
+    /// a block is not positive definite, or the hub's Schur complement is
+    /// too near singular (the inertia test needs A's inertia).
     CannotTell,
     /// S is not positive definite by K's inertia, or its solve is not
     /// accurate (K too near singular for its inertia to be read).
@@ -359,8 +379,9 @@ fn positive_eigenvalues(m: &DMatrix<f64>) -> usize {
     eigen.eigenvalues.iter().filter(|l| **l > 0.0).count()
 }
 
-/// The largest error of the probe's solve a factorization may leave.
-const PROBE_ERROR: f64 = 1e-6;
+/// The largest backward error of the probe's solve a factorization may
+/// leave.
+const PROBE_ERROR: f64 = 1e-12;
 
 /// A positive definite [`Structured`] factorized.
 #[derive(Debug, Clone)]
@@ -369,11 +390,11 @@ pub(crate) struct StructuredFactor {
     blocks: Vec<Vec<usize>>,
     factors: Vec<Cholesky<f64, Dyn>>,
     /// The hub, A_bh (n × h, zero on the hub's rows), A_bb⁻¹ A_bh and the
-    /// hub's Schur complement factorized (none without a hub).
+    /// hub's Schur complement by its eigenvalues (none without a hub).
     hub: Vec<usize>,
     border: DMatrix<f64>,
     border_solved: DMatrix<f64>,
-    schur: Option<Cholesky<f64, Dyn>>,
+    schur: Option<SymmetricEigen<f64, Dyn>>,
     /// S itself (its solves are refined by their residual).
     matrix: Structured,
     /// A⁻¹ U.
@@ -405,7 +426,11 @@ impl StructuredFactor {
             return y;
         };
         let on_hub = b.select_rows(&self.hub) - self.border.tr_mul(&y);
-        let x_h = schur.solve(&on_hub);
+        let mut x_h = schur.eigenvectors.tr_mul(&on_hub);
+        for (mut row, l) in x_h.row_iter_mut().zip(schur.eigenvalues.iter()) {
+            row /= *l;
+        }
+        let x_h = &schur.eigenvectors * x_h;
         y -= &self.border_solved * &x_h;
         for (k, &i) in self.hub.iter().enumerate() {
             y.row_mut(i).copy_from(&x_h.row(k));
@@ -565,6 +590,24 @@ mod tests {
         let not = strong_hub(-1e-1, 0);
         assert!(not.to_dense().cholesky().is_none());
         assert!(not.factor().is_none());
+    }
+
+    #[test]
+    fn an_indefinite_hub_made_definite_by_the_low_rank_part_is_told_apart() {
+        // The hub's Schur complement is −0.1; a low-rank part w e_h e_hᵀ
+        // makes S positive definite for w > 0.1 only.
+        for w in [0.02, 0.05, 0.2, 0.5, 3.0] {
+            let mut s = strong_hub(-1e-1, 0);
+            let u = DMatrix::from_fn(s.order(), 1, |i, _| if i == 120 { 1.0 } else { 0.0 });
+            s.add_low_rank(
+                &u,
+                &DMatrix::from_element(1, 1, w),
+                &DMatrix::from_element(1, 1, 1.0 / w),
+            );
+            let dense_pd = s.to_dense().cholesky().is_some();
+            assert_eq!(dense_pd, w > 0.1, "weight {w}");
+            assert_eq!(s.factor().is_some(), dense_pd, "weight {w}");
+        }
     }
 
     #[test]
