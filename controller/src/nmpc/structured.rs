@@ -83,7 +83,7 @@ const ROUND_OFF: f64 = 1e-13;
 /// A neighbour's update −Fᵀ Y F (F: its rows on this node's inputs, Y
 /// symmetrized) as entries on the columns F reaches, and those columns
 /// (each node counts how many neighbours reach a column: those reached
-/// by more than one go to the low-rank part, `Structured::split_hub`).
+/// by more than one are its hub, `Structured::split_hub`).
 pub(crate) fn update_entries(f: &DMatrix<f64>, y: &DMatrix<f64>) -> (Vec<usize>, Entries) {
     let columns = reached_columns(f);
     let fc = f.select_columns(&columns);
@@ -243,7 +243,12 @@ impl Structured {
     /// Whether A's blocks (and its hub) are small enough for the structure
     /// to pay.
     pub fn blocks_fit(&self) -> bool {
-        self.hub.len() <= MAX_BLOCK && self.blocks().iter().all(|b| b.len() <= MAX_BLOCK)
+        self.fit(&self.blocks())
+    }
+
+    /// Whether these blocks and the hub are small enough.
+    fn fit(&self, blocks: &[Vec<usize>]) -> bool {
+        self.hub.len() <= MAX_BLOCK && blocks.iter().all(|b| b.len() <= MAX_BLOCK)
     }
 
     /// S factorized, if it is positive definite and A's blocks are small
@@ -252,14 +257,12 @@ impl Structured {
         self.try_factor().ok()
     }
 
-    /// [`Structured::factor`], saying why not: the structure cannot tell
-    /// (A's blocks too large, or A not positive definite: the test needs
-    /// it), or S is not positive definite.
+    /// [`Structured::factor`], saying why not ([`Unfactored`]).
     pub fn try_factor(&self) -> Result<StructuredFactor, Unfactored> {
-        if !self.blocks_fit() {
+        let blocks = self.blocks();
+        if !self.fit(&blocks) {
             return Err(Unfactored::CannotTell);
         }
-        let blocks = self.blocks();
         let slot = self.hub_slots();
         let mut at = vec![(0, 0); self.n];
         for (b, members) in blocks.iter().enumerate() {
@@ -559,7 +562,7 @@ mod tests {
             entries.extend([((3 * c + 2, 3 * c + 2), 1.0), ((3 * c, 3 * c + 1), 0.5 * d)]);
             entries.push(((3 * c, 120), 1.0 + 0.1 * c as f64));
         }
-        let mut s = Structured::new(n, entries.clone());
+        let mut s = Structured::new(n, entries);
         let dense = s.to_dense();
         let blocks = dense.view((0, 0), (120, 120)).into_owned();
         let border = dense.view((0, 120), (120, 1)).into_owned();
