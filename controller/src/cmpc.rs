@@ -26,7 +26,9 @@ use crate::dmpc::{
 };
 use crate::error::{check_problem_memory, positive};
 use crate::network::ControlNetwork;
-use crate::nmpc::{Block, Dynamics, Horizon, LinearRow, Sqp, SqpResult, SqpSettings, Termination};
+use crate::nmpc::{
+    Block, Dynamics, Horizon, LinearRow, Sqp, SqpResult, SqpSettings, Stream, Termination,
+};
 use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
 /// The buildings' models side by side.
@@ -71,6 +73,10 @@ impl Dynamics for NetworkModel {
 
     fn block_rate(&self, k: usize, block: usize, x: &[f64], u: &[f64], dx: &mut [f64]) {
         self.models[block].rate(k, x, u, dx);
+    }
+
+    fn block_streams(&self, block: usize) -> Vec<Stream> {
+        self.models[block].block_streams(0)
     }
 }
 

@@ -19,7 +19,7 @@ use std::collections::BTreeMap;
 
 use nalgebra::{DMatrix, DVector};
 
-use super::problem::{Block, Discretization, Dynamics, Horizon};
+use super::problem::{Block, Discretization, Dynamics, Horizon, Stream};
 
 /// One evaluation point of a block within an interval: the global indices
 /// of its variables (None: a measured, fixed state) and their values.
@@ -62,7 +62,8 @@ pub(crate) fn second_pattern(
         x_index: vec![None; nx],
         u_index: vec![],
     };
-    derivatives(dynamics, &p, true, None)
+    let streams = dynamics.block_streams(block);
+    derivatives(dynamics, &p, true, None, &streams, nx + nu)
         .second
         .into_iter()
         .filter(|(_, d2)| d2.iter().any(|v| *v != 0.0))
@@ -70,42 +71,76 @@ pub(crate) fn second_pattern(
         .collect()
 }
 
+/// `derivatives` of the first `columns` variables of a point (all of them
+/// for the second derivatives), the block's `streams` taken as the terms
+/// they are.
 fn derivatives(
     dynamics: &dyn Dynamics,
     p: &Point<'_>,
     with_second: bool,
     pairs: Option<&[(usize, usize)]>,
+    streams: &[Stream],
+    columns: usize,
 ) -> Derivatives {
     let nx = p.x.len();
     let mut v: Vec<f64> = p.x.iter().chain(p.u).copied().collect();
     let m = v.len();
+    debug_assert!(!with_second || columns == m);
+    let mut stream_of = vec![None; m];
+    for (i, s) in streams.iter().enumerate() {
+        stream_of[s.flow] = Some(i);
+        stream_of[s.temp] = Some(i);
+    }
     let eval = |v: &[f64]| {
         let mut out = vec![0.0; nx];
         dynamics.block_rate(p.k, p.block, &v[..nx], &v[nx..], &mut out);
         out
     };
     let f = eval(&v);
-    let mut shifted = Vec::with_capacity(m);
-    for a in 0..m {
-        v[a] += 1.0;
-        shifted.push(eval(&v));
-        v[a] -= 1.0;
+    // f(v + e_a) for a variable outside the streams; a stream's variable's
+    // column is its coefficient times its partner's value, in its row.
+    let mut shifted: Vec<Option<Vec<f64>>> = Vec::with_capacity(columns);
+    let mut first = Vec::with_capacity(columns);
+    for a in 0..columns {
+        match stream_of[a] {
+            Some(i) => {
+                let s = &streams[i];
+                let partner = if a == s.flow { s.temp } else { s.flow };
+                let mut column = vec![0.0; nx];
+                column[s.row] = s.coefficient * v[partner];
+                first.push(column);
+                shifted.push(None);
+            }
+            None => {
+                v[a] += 1.0;
+                let fa = eval(&v);
+                v[a] -= 1.0;
+                first.push(fa.iter().zip(&f).map(|(x, y)| x - y).collect());
+                shifted.push(Some(fa));
+            }
+        }
     }
-    let first = shifted
-        .iter()
-        .map(|fa| fa.iter().zip(&f).map(|(x, y)| x - y).collect())
-        .collect();
     let mut second = Vec::new();
-    let mut pair = |a: usize, b: usize, v: &mut Vec<f64>| {
-        v[a] += 1.0;
-        v[b] += 1.0;
-        let fab = eval(v);
-        v[a] -= 1.0;
-        v[b] -= 1.0;
-        let d: Vec<f64> = (0..nx)
-            .map(|i| fab[i] - shifted[a][i] - shifted[b][i] + f[i])
-            .collect();
-        second.push(((a, b), d));
+    let mut pair = |a: usize, b: usize, v: &mut Vec<f64>| match (stream_of[a], stream_of[b]) {
+        (None, None) => {
+            let (Some(fa), Some(fb)) = (&shifted[a], &shifted[b]) else {
+                unreachable!("every variable outside the streams is shifted")
+            };
+            v[a] += 1.0;
+            v[b] += 1.0;
+            let fab = eval(v);
+            v[a] -= 1.0;
+            v[b] -= 1.0;
+            let d: Vec<f64> = (0..nx).map(|i| fab[i] - fa[i] - fb[i] + f[i]).collect();
+            second.push(((a, b), d));
+        }
+        (Some(i), Some(j)) if i == j => {
+            let mut d = vec![0.0; nx];
+            d[streams[i].row] = streams[i].coefficient;
+            second.push(((a, b), d));
+        }
+        // A stream's variable enters nothing but its own term.
+        _ => {}
     };
     if with_second {
         match pairs {
@@ -207,6 +242,9 @@ pub(crate) fn linearize_with(
     let with_second = y.is_some() || raw;
     let nx = dynamics.state_count();
     let blocks = dynamics.blocks();
+    let block_streams: Vec<Vec<Stream>> = (0..blocks.len())
+        .map(|b| dynamics.block_streams(b))
+        .collect();
     let (trapezoidal, factor) = discretization_factor(horizon);
     let mut residual = vec![0.0; horizon.steps * nx];
     let mut parts = Vec::with_capacity(horizon.steps);
@@ -248,9 +286,12 @@ pub(crate) fn linearize_with(
                 }
             };
             let pairs = patterns.map(|p| p[b].as_slice());
-            let mut points = vec![(&next, derivatives(dynamics, &next, with_second, pairs))];
+            let streams = &block_streams[b];
+            let columns = nxb + nub;
+            let at = |p: &Point<'_>| derivatives(dynamics, p, with_second, pairs, streams, columns);
+            let mut points = vec![(&next, at(&next))];
             if trapezoidal {
-                points.push((&prev, derivatives(dynamics, &prev, with_second, pairs)));
+                points.push((&prev, at(&prev)));
             }
             let mut part = IntervalPart {
                 next: Vec::with_capacity(nxb * nxb),
@@ -395,12 +436,16 @@ pub(crate) fn roll_out(
     z: &mut [f64],
 ) {
     let (trapezoidal, factor) = discretization_factor(horizon);
+    let block_streams: Vec<Vec<Stream>> = (0..blocks.len())
+        .map(|b| dynamics.block_streams(b))
+        .collect();
     for k in 0..horizon.steps {
         let u_at = horizon.input(k, 0);
         let at = horizon.state(k + 1, 0);
         for (b, block) in blocks.iter().enumerate() {
             let (xs, us) = (&block.states, &block.inputs);
             let nxb = xs.len();
+            let streams = &block_streams[b];
             let u: Vec<f64> = z[u_at + us.start..u_at + us.end].to_vec();
             let prev: Vec<f64> = if k == 0 {
                 horizon.initial_state[xs.clone()].to_vec()
@@ -423,7 +468,8 @@ pub(crate) fn roll_out(
                     x_index: vec![None; nxb],
                     u_index: vec![],
                 };
-                let d = derivatives(dynamics, &point, false, None);
+                // The states' columns are all the Newton step needs.
+                let d = derivatives(dynamics, &point, false, None, streams, nxb);
                 let jac = DMatrix::from_fn(nxb, nxb, |i, j| {
                     (if i == j { 1.0 } else { 0.0 }) - factor * d.first[j][i]
                 });

@@ -18,7 +18,7 @@ pub(crate) mod qp_structure {
     pub(crate) use super::structured::{update_entries, Entries};
 }
 pub(crate) use interior::pivot::{Pivot, PivotRows};
-pub use problem::{Block, Discretization, Dynamics, Horizon, LinearRow};
+pub use problem::{Block, Discretization, Dynamics, Horizon, LinearRow, Stream};
 pub use qp::QpError;
 pub(crate) use rows::SparseRows;
 pub use sqp::{

@@ -51,6 +51,30 @@ pub trait Dynamics {
         debug_assert_eq!(block, 0);
         self.rate(k, x, u, dx);
     }
+    /// The [`Stream`]s of block `block`'s rate. By default none: every
+    /// derivative is then a difference of the whole block's rate.
+    fn block_streams(&self, block: usize) -> Vec<Stream> {
+        let _ = block;
+        Vec::new()
+    }
+}
+
+/// A term c · v_a · v_b of one row of a block's rate in which v_a and v_b
+/// enter nothing else of the block's rates: a stream of flow v_a at
+/// temperature v_b mixed into a volume. A model that declares its streams
+/// has their derivatives taken as the terms they are (∂/∂v_a = c v_b,
+/// ∂²/∂v_a∂v_b = c), so a block of many streams (a split node's children's
+/// returns) costs in proportion to them, not to their square.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stream {
+    /// The row of the block's rate (a block-local state index).
+    pub row: usize,
+    /// The flow's block-local variable index (states, then inputs).
+    pub flow: usize,
+    /// The temperature's block-local variable index.
+    pub temp: usize,
+    /// c.
+    pub coefficient: f64,
 }
 
 /// A decoupled part of a model: the rates of `states` depend only on

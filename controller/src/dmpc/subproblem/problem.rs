@@ -13,7 +13,7 @@ use super::coupling::{add_quadratic, Coupling, Message, Penalties, Side};
 use crate::dmpc::host::{AgentData, ProducerLimits};
 use crate::dmpc::tuning::DmpcTuning;
 use crate::error::{all_finite, ControllerError};
-use crate::nmpc::{Dynamics, Horizon, LinearRow};
+use crate::nmpc::{Dynamics, Horizon, LinearRow, Stream};
 use crate::Profile;
 
 /// The residence time of a source's return header at the producer's full
@@ -247,7 +247,32 @@ pub(crate) struct LocalModel {
     returns: Option<DrawReturn>,
 }
 
+/// The children whose returns a node's rate holds on the stack; above it,
+/// the node also declares them as [`Stream`]s.
+const INLINE_CHILDREN: usize = 8;
+
 impl Dynamics for LocalModel {
+    /// A split node of many children: every child's return ṁ_next T_next
+    /// mixed into R. (Below `INLINE_CHILDREN` none are declared: the
+    /// differences cost no more than the terms and keep their rounding.)
+    fn block_streams(&self, block: usize) -> Vec<Stream> {
+        debug_assert_eq!(block, 0);
+        let role = self.role;
+        if role.last || role.children <= INLINE_CHILDREN {
+            return Vec::new();
+        }
+        let nx = role.state_count();
+        let coefficient = self.specific_heat / self.coefficients.ret.heat_capacity_j_k;
+        (0..role.children)
+            .map(|j| Stream {
+                row: role.return_state(),
+                flow: nx + role.next_flow(j),
+                temp: nx + role.next_temp(j),
+                coefficient,
+            })
+            .collect()
+    }
+
     fn state_count(&self) -> usize {
         self.role.state_count()
     }
@@ -277,7 +302,6 @@ impl Dynamics for LocalModel {
         };
         // The streams into R: the bypass, or every child's return (held
         // on the stack for up to INLINE_CHILDREN children).
-        const INLINE_CHILDREN: usize = 8;
         let mut inline = [inflow(0.0, 0.0); INLINE_CHILDREN];
         let many: Vec<Inflow>;
         let returns: &[Inflow] = if role.last && role.bypass {

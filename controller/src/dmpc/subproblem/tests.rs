@@ -237,3 +237,72 @@ fn a_message_carries_the_four_coupled_trajectories_and_their_multipliers_only() 
         }
     }
 }
+
+/// A model with its streams hidden: every derivative a difference.
+struct Undeclared<'a>(&'a LocalModel);
+
+impl crate::nmpc::Dynamics for Undeclared<'_> {
+    fn state_count(&self) -> usize {
+        self.0.state_count()
+    }
+    fn input_count(&self) -> usize {
+        self.0.input_count()
+    }
+    fn rate(&self, k: usize, x: &[f64], u: &[f64], dx: &mut [f64]) {
+        self.0.rate(k, x, u, dx);
+    }
+}
+
+#[test]
+fn a_split_nodes_streams_give_the_derivatives_of_its_differences() {
+    use crate::nmpc::{linearize, Dynamics};
+    let star = models::generate::tree(&network(), 2, 12).expect("a star of 12 leaves");
+    let topology = star.topology().expect("a tree");
+    let problem = BuildingProblem::new(&star.into(), &topology, 0, 900.0, DmpcTuning::default());
+    let local = LocalData {
+        measured_k: vec![333.15, 330.15, 325.15, 290.15, 310.15, 305.15],
+        ambient_k: vec![268.15; 5],
+        setpoint_k: vec![291.15; 4],
+        producer_applied: Some((343.15, 30.0)),
+        ground_k: None,
+        draw: None,
+    };
+    let (model, horizon) = problem.base(&local);
+    let streams = model.block_streams(0);
+    assert_eq!(streams.len(), 12, "one per child");
+    // A generic point: temperatures about 320 K, flows about 1 kg/s.
+    let z: Vec<f64> = (0..horizon.variable_count())
+        .map(|i| 1.0 + (i as f64 * 0.37).sin() * if i % 3 == 0 { 300.0 } else { 1.0 })
+        .collect();
+    let y: Vec<f64> = (0..horizon.steps * horizon.state_count())
+        .map(|i| (i as f64 * 0.61).cos())
+        .collect();
+    let declared = linearize(&horizon, &model, &z, Some(&y));
+    let differences = linearize(&horizon, &Undeclared(&model), &z, Some(&y));
+    let close = |a: f64, b: f64| (a - b).abs() <= 1e-9 * (1.0 + a.abs().max(b.abs()));
+    assert_eq!(
+        declared.residual, differences.residual,
+        "f itself is evaluated"
+    );
+    let (jd, jf) = (
+        declared.jacobian_entries(&horizon),
+        differences.jacobian_entries(&horizon),
+    );
+    assert_eq!(jd.len(), jf.len());
+    for ((at, a), (at_f, b)) in jd.iter().zip(&jf) {
+        assert_eq!(at, at_f);
+        assert!(close(*a, *b), "∂r at {at:?}: {a:e} against {b:e}");
+    }
+    // The curvature: the differences' pairs a stream's variable makes with
+    // anything but its partner are zero, and the declared leave them out.
+    let cd: std::collections::BTreeMap<_, _> = declared.curvature_entries().into_iter().collect();
+    let cf: std::collections::BTreeMap<_, _> =
+        differences.curvature_entries().into_iter().collect();
+    assert!(cd.keys().all(|k| cf.contains_key(k)));
+    let streamed = cd.iter().filter(|(_, v)| **v != 0.0).count();
+    assert!(streamed >= 12 * horizon.steps, "{streamed}");
+    for (pair, b) in &cf {
+        let a = cd.get(pair).copied().unwrap_or(0.0);
+        assert!(close(a, *b), "∇² at {pair:?}: {a:e} against {b:e}");
+    }
+}
