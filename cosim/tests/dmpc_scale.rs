@@ -60,9 +60,11 @@ fn figures(out: &Path) -> Figures {
 }
 
 /// What SPEC §6.3 asks of the coordination at every N: within 1 % of the
-/// centralized optimum on 95 % of the steps after the first hour, at most
-/// 30 rounds on any step and at most `mean_rounds` on average after the
-/// first hour (issue 11: 10; measured 3.2 at N = 10 and 2.8 at N = 30).
+/// centralized optimum on 95 % of the steps after the first hour, no step
+/// ending at the limit of 30 rounds and at most `mean_rounds` on average
+/// after the first hour (issue 11: 10; measured 3.8 at N = 10 and at
+/// N = 30). (With σ lowered only after a round that cut the level by 4,
+/// the trees' worst steps crept to the limit.)
 fn check(name: &str, f: &Figures, mean_rounds: f64) {
     eprintln!(
         "{name}: within 1 % of CMPC on {:.1} % of the steps after 1 h, mean rounds {:.2}, most {}",
@@ -76,7 +78,7 @@ fn check(name: &str, f: &Figures, mean_rounds: f64) {
         "{name}: within 1 % of CMPC on {} of the steps",
         f.within_one_percent
     );
-    assert!(f.max_rounds <= 30.0, "{name}: {} rounds", f.max_rounds);
+    assert!(f.max_rounds < 30.0, "{name}: {} rounds", f.max_rounds);
     assert!(
         f.mean_rounds <= mean_rounds,
         "{name}: mean {} rounds",
@@ -171,12 +173,12 @@ fn tree(name: &str, cmpc: &str, mean_rounds: f64, fall_k: f64) {
 
 #[test]
 fn tree_7_reaches_the_centralized_optimum() {
-    // Measured: 100 % within 1 %, 3.2 rounds, largest fall 0.30 K.
+    // Measured: 100 % within 1 %, 4.1 rounds (13 at most), largest fall 0.30 K.
     tree("tree/dmpc-10h", "tree/cmpc-10h", 10.0, 1.0);
 }
 
 #[test]
 fn tree_40_reaches_the_centralized_optimum() {
-    // Measured: 100 % within 1 %, 3.8 rounds, largest fall 0.38 K.
+    // Measured: 100 % within 1 %, 5.3 rounds (23 at most), largest fall 0.38 K.
     tree("tree/dmpc-40-10h", "tree/cmpc-40-10h", 10.0, 1.0);
 }

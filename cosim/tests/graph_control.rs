@@ -56,7 +56,7 @@ fn run_pair(dmpc: &str, cmpc: &str, until: f64, steps: usize) -> ((f64, f64, f64
 /// set-point falls at 18:00. From then on the flows go to zero, the
 /// coupled temperatures of an edge without flow are free, and the
 /// coordination fails on every step (the best round stands): measured,
-/// a worst discomfort of 30.3 K h against CMPC's 21.1. The night is not
+/// a worst discomfort of 36.4 K h against CMPC's 21.1. The night is not
 /// asserted.
 #[test]
 fn dmpc_on_the_destest_houses_matches_the_centralized_optimum_by_day() {
@@ -69,7 +69,7 @@ fn dmpc_on_the_destest_houses_matches_the_centralized_optimum_by_day() {
     eprintln!(
         "destest, 1–18 h: {within} within 1 %, {rounds} rounds; {worst} against {cmpc_worst} K h"
     );
-    // Measured: every step from 1 h to 18 h, 3.9 rounds.
+    // Measured: every step from 1 h to 18 h, 3.8 rounds.
     assert!(within >= 0.95, "{within} of the steps within 1 %");
     assert!(rounds <= 10.0, "{rounds} rounds");
     assert!(worst.is_finite() && cmpc_worst.is_finite());
@@ -79,7 +79,7 @@ fn dmpc_on_the_destest_houses_matches_the_centralized_optimum_by_day() {
 /// (the scenario's).
 #[test]
 fn dmpc_on_half_houses_half_demands_matches_the_centralized_optimum() {
-    // Measured: 97.8 % of the steps, 6.0 rounds, 12.5 against 18.65 K h.
+    // Measured: 98.9 % of the steps, 4.0 rounds, 12.85 against 18.65 K h.
     meets_the_criteria(
         "scenarios/destest/mixed-24h.json",
         "scenarios/destest/mixed-cmpc-24h.json",
@@ -103,7 +103,7 @@ fn meets_the_criteria(dmpc: &str, cmpc: &str, steps: usize) {
 
 #[test]
 fn dmpc_on_a_generated_street_of_100_buildings_matches_the_centralized_optimum() {
-    // Measured: every step, 3.5 rounds, 16.34 against 15.95 K h.
+    // Measured: every step, 3.5 rounds, 15.95 against 15.95 K h.
     meets_the_criteria(
         "scenarios/scale/street-100-dmpc-10h.json",
         "scenarios/scale/street-100-cmpc-10h.json",

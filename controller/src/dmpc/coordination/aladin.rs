@@ -28,8 +28,9 @@
 //!    residual over its tolerance) is more than twice the last accepted
 //!    round's is rejected: the agents go back to the accepted round and its
 //!    coupled step is retaken with a Levenberg term σ I (σ × 10 per
-//!    rejection, ÷ 10 after a round that cut the level by 4). If the rounds
-//!    end unconverged, the round with the lowest level stands.
+//!    rejection, ÷ 10 after every accepted round that lowered the level).
+//!    If the rounds end unconverged, the round with the lowest level
+//!    stands.
 //!
 //! Messages are coupled quantities and their sensitivities only, between
 //! neighbours; no building sees another's cost, states or model.
@@ -84,8 +85,12 @@ pub struct AladinSettings {
     /// The most rounds of one time step.
     pub max_rounds: usize,
     /// The Levenberg term σ I a rejected round's step is retaken with, at
-    /// first (then ×10 per rejection; ÷10 after a round that cut the level
-    /// by 4, back to 0 below this) [cost per unit²].
+    /// first (then ×10 per rejection; ÷10 after every accepted round that
+    /// lowered the level, back to 0 below this) [cost per unit²]. Under σ
+    /// the multipliers move by `levenberg_start` / σ of their step, so a σ
+    /// kept until a round cut the level by 4 (as before) left the rounds
+    /// creeping at 0.9 a round once they were accepted: the street of 1000
+    /// at step 0 30 rounds unconverged, now 10.
     pub levenberg_start: f64,
     /// The largest σ: beyond it the rounds stop (the best round stands).
     pub levenberg_max: f64,
@@ -573,7 +578,9 @@ impl Coordinator for Aladin {
                     std::mem::take(&mut acc.mismatch),
                 )
             } else {
-                if accepted.as_ref().is_some_and(|a| level < 0.25 * a.level) {
+                // Levenberg–Marquardt: a round that lowered the level
+                // lowers σ (see `AladinSettings::levenberg_start`).
+                if accepted.as_ref().is_some_and(|a| level < a.level) {
                     sigma = if sigma * 0.1 < self.settings.levenberg_start {
                         0.0
                     } else {
