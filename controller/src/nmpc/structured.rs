@@ -259,6 +259,17 @@ impl Structured {
 
     /// [`Structured::factor`], saying why not ([`Unfactored`]).
     pub fn try_factor(&self) -> Result<StructuredFactor, Unfactored> {
+        match self.try_factor_indefinite()? {
+            (factor, 0) => Ok(factor),
+            _ => Err(Unfactored::NotPositive),
+        }
+    }
+
+    /// The factorization of a nonsingular S whatever its inertia, with the
+    /// number of its negative eigenvalues (by Haynsworth, from A's, C's
+    /// and K's): its solves hold as well, and a pivot whose rows make up
+    /// for those negatives takes it ([`crate::nmpc::Pivot::new_structured`]).
+    pub fn try_factor_indefinite(&self) -> Result<(StructuredFactor, usize), Unfactored> {
         let blocks = self.blocks();
         if !self.fit(&blocks) {
             return Err(Unfactored::CannotTell);
@@ -331,20 +342,17 @@ impl Structured {
             factor.border_solved = solved;
         }
         if self.u.ncols() == 0 {
-            return if hub_negative == 0 {
-                Ok(factor)
-            } else {
-                Err(Unfactored::NotPositive)
-            };
+            return Ok((factor, hub_negative));
         }
         let z = factor.arrow_solve(&self.u);
         let k = &self.c_inv + self.u.tr_mul(&z);
         let k = (&k + k.transpose()) * 0.5;
         let k_positive = positive_eigenvalues(&k);
         let c_positive = positive_eigenvalues(&((&self.c + self.c.transpose()) * 0.5));
-        if k_positive + hub_negative != c_positive {
-            return Err(Unfactored::NotPositive);
-        }
+        // S's negatives: A's (the hub's) and K's positives less C's.
+        let Some(negative) = (hub_negative + k_positive).checked_sub(c_positive) else {
+            return Err(Unfactored::CannotTell);
+        };
         factor.z = z;
         factor.lu = Some(k.lu());
         // K's small eigenvalues may be lost to rounding (a star's: 1e-9
@@ -360,7 +368,7 @@ impl Structured {
         if error.is_nan() || error > PROBE_ERROR {
             return Err(Unfactored::NotPositive);
         }
-        Ok(factor)
+        Ok((factor, negative))
     }
 }
 
@@ -386,7 +394,8 @@ fn positive_eigenvalues(m: &DMatrix<f64>) -> usize {
 /// leave.
 const PROBE_ERROR: f64 = 1e-12;
 
-/// A positive definite [`Structured`] factorized.
+/// A nonsingular [`Structured`] factorized (positive definite unless
+/// [`Structured::try_factor_indefinite`] said otherwise).
 #[derive(Debug, Clone)]
 pub(crate) struct StructuredFactor {
     /// A's blocks outside the hub, factorized.

@@ -33,6 +33,48 @@ impl QFactor {
     }
 }
 
+/// −S = D + C E Q⁻¹ Eᵀ C factorized: by Cholesky where Q is positive
+/// definite (the dense path, and a structure that is), by LU where Q has
+/// negative eigenvalues that −S makes up for (then it has as many).
+#[derive(Debug, Clone)]
+enum SchurFactor {
+    Definite(Cholesky<f64, Dyn>),
+    Indefinite(nalgebra::LU<f64, Dyn, Dyn>),
+}
+
+impl SchurFactor {
+    /// −S factorized if M has the inertia of a convex problem given Q's
+    /// `q_negatives` negative eigenvalues: by the congruence of the module
+    /// doc, In(M) = In(Q) + In(S), so M has n positive and m negative
+    /// eigenvalues exactly when −S has `q_negatives` negative ones (and no
+    /// zero one).
+    fn new(minus_s: DMatrix<f64>, q_negatives: usize) -> Option<SchurFactor> {
+        if q_negatives == 0 {
+            return minus_s.cholesky().map(SchurFactor::Definite);
+        }
+        let eigen = nalgebra::SymmetricEigen::new((&minus_s + minus_s.transpose()) * 0.5);
+        let top = eigen.eigenvalues.amax();
+        let negative = eigen.eigenvalues.iter().filter(|l| **l < 0.0).count();
+        let tiny = eigen.eigenvalues.iter().any(|l| l.abs() <= 1e-13 * top);
+        (top.is_finite() && !tiny && negative == q_negatives)
+            .then(|| SchurFactor::Indefinite(minus_s.lu()))
+    }
+
+    fn solve_matrix(&self, b: DMatrix<f64>) -> DMatrix<f64> {
+        match self {
+            SchurFactor::Definite(chol) => cholesky_solve(chol, b),
+            SchurFactor::Indefinite(lu) => lu.solve(&b).expect("nonsingular: no zero eigenvalue"),
+        }
+    }
+
+    fn solve_vector(&self, b: &DVector<f64>) -> DVector<f64> {
+        match self {
+            SchurFactor::Definite(chol) => chol.solve(b),
+            SchurFactor::Indefinite(lu) => lu.solve(b).expect("nonsingular: no zero eigenvalue"),
+        }
+    }
+}
+
 /// One node's factorized pivot M = [A, Eᵀ; E, −D] (A: the node's block of
 /// the system with its children's updates, E: its rows on its own inputs,
 /// D: its rows' regularization), with the columns of M⁻¹ on its rows that
@@ -51,8 +93,8 @@ pub(crate) struct Pivot {
     q: QFactor,
     /// Q⁻¹ Eᵀ.
     qe: DMatrix<f64>,
-    /// Cholesky of D + C E Q⁻¹ Eᵀ C (= −S).
-    s: Cholesky<f64, Dyn>,
+    /// D + C E Q⁻¹ Eᵀ C (= −S) factorized.
+    s: SchurFactor,
     /// The rows whose columns of M⁻¹ [0; I] it keeps ([`PivotRows::keeping`]).
     kept: std::ops::Range<usize>,
     /// Those columns of M⁻¹ [0; I]: its input part (inputs × kept rows) and
@@ -198,7 +240,7 @@ impl Pivot {
         }
         let wrong = WrongInertia { block: usize::MAX };
         let q = q_factor.ok_or(wrong)?;
-        Pivot::with_q(QFactor::Dense(q), rows, rho)
+        Pivot::with_q(QFactor::Dense(q), rows, rho, 0)
     }
 
     /// Factorizes M = [A, Eᵀ; E, −D] for an A known by its structure (a
@@ -235,10 +277,13 @@ impl Pivot {
                 let c_inv = DMatrix::from_diagonal(&weights.map(|v| 1.0 / v));
                 q.add_low_rank(&et, &c, &c_inv);
             }
-            match q.try_factor() {
-                Ok(factor) => {
-                    return Pivot::with_q(QFactor::Structured(Box::new(factor)), rows, rho)
-                        .map_err(|_| Unfactored::NotPositive)
+            // Q may be indefinite where the rows make up for it (A's
+            // negative curvature on directions the rows hold).
+            match q.try_factor_indefinite() {
+                Ok((factor, negatives)) => {
+                    let q = QFactor::Structured(Box::new(factor));
+                    return Pivot::with_q(q, rows, rho, negatives)
+                        .map_err(|_| Unfactored::NotPositive);
                 }
                 // Another ρ changes the low-rank part only.
                 Err(Unfactored::CannotTell) => return Err(Unfactored::CannotTell),
@@ -248,8 +293,14 @@ impl Pivot {
         Err(Unfactored::NotPositive)
     }
 
-    /// The pivot of a factorized Q = A + Eᵀ (2ρ I − ρ² D) E.
-    fn with_q(q: QFactor, rows: &PivotRows, rho: f64) -> Result<Pivot, WrongInertia> {
+    /// The pivot of a factorized Q = A + Eᵀ (2ρ I − ρ² D) E of
+    /// `q_negatives` negative eigenvalues.
+    fn with_q(
+        q: QFactor,
+        rows: &PivotRows,
+        rho: f64,
+        q_negatives: usize,
+    ) -> Result<Pivot, WrongInertia> {
         let PivotRows { e, d, kept, .. } = rows;
         let wrong = WrongInertia { block: usize::MAX };
         let c = d.map(|v| 1.0 - rho * v);
@@ -261,13 +312,13 @@ impl Pivot {
         for i in 0..m {
             minus_s[(i, i)] += d[i];
         }
-        let s = minus_s.cholesky().ok_or(wrong)?;
+        let s = SchurFactor::new(minus_s, q_negatives).ok_or(wrong)?;
         // The kept columns of M⁻¹ [0; I]: w_λ = −(−S)⁻¹ (I − ρ C E Q⁻¹Eᵀ),
         // w_u = Q⁻¹Eᵀ (ρ I − C w_λ), v_λ = ρ E w_u + w_λ.
         let k = kept.len();
         let identity = DMatrix::identity(m, m).columns(kept.start, k).into_owned();
         let ce = scale_rows(&c, &eqe.columns(kept.start, k).into_owned());
-        let w_l = -cholesky_solve(&s, &identity - ce * rho);
+        let w_l = -s.solve_matrix(&identity - ce * rho);
         let y_u = &qe * (&identity * rho - scale_rows(&c, &w_l));
         let y_l = e * &y_u * rho + w_l;
         Ok(Pivot {
@@ -296,7 +347,7 @@ impl Pivot {
         let qb = self.q.solve_vector(&pu);
         let wl = -self
             .s
-            .solve(&(r_l - self.c.component_mul(&(&self.e * &qb))));
+            .solve_vector(&(r_l - self.c.component_mul(&(&self.e * &qb))));
         let wu = qb - &self.qe * self.c.component_mul(&wl);
         let vl = &self.e * &wu * self.rho + wl;
         (wu, vl)
@@ -406,6 +457,12 @@ mod tests {
     /// and 2 rows through every child's first input and the hub, barely
     /// regularized.
     fn star_pivot() -> (Structured, PivotRows) {
+        star_pivot_with_corner(50.0, false)
+    }
+
+    /// [`star_pivot`] whose hub input 120 has the curvature `corner`, with
+    /// a third row pinning that input if `pinned`.
+    fn star_pivot_with_corner(corner: f64, pinned: bool) -> (Structured, PivotRows) {
         let (children, n) = (40, 122);
         let mut entries: Entries = Vec::new();
         for c in 0..children {
@@ -419,16 +476,18 @@ mod tests {
             entries.extend([((i, i + 1), 0.1 * grade.min(1.0)), ((i + 1, 120), 0.2)]);
             entries.push(((i + 2, 121), -0.3));
         }
-        entries.extend([((120, 120), 50.0), ((121, 121), 80.0), ((120, 121), 1.0)]);
+        entries.extend([((120, 120), corner), ((121, 121), 80.0), ((120, 121), 1.0)]);
         let mut a = Structured::new(n, entries);
         a.split_hub(&[120, 121]);
-        let e = DMatrix::from_fn(2, n, |r, j| match (r, j) {
+        let m = 2 + usize::from(pinned);
+        let e = DMatrix::from_fn(m, n, |r, j| match (r, j) {
             (0, j) if j < 120 && j % 3 == 0 => 1.0,
             (1, j) if j < 120 && j % 3 == 1 => -1.0,
             (0, 120) | (1, 121) => -1.0,
+            (2, 120) => 1.0,
             _ => 0.0,
         });
-        (a, PivotRows::new(e, DVector::from_element(2, 1e-9)))
+        (a, PivotRows::new(e, DVector::from_element(m, 1e-9)))
     }
 
     #[test]
@@ -448,6 +507,56 @@ mod tests {
         // its residual is 1e-4; the structure's, at ρ = 0, is round-off.
         assert!(structured_residual < 1e-12, "{structured_residual:e}");
         assert!(structured_residual < dense_residual, "{dense_residual:e}");
+    }
+
+    #[test]
+    fn an_indefinite_block_whose_rows_hold_its_negative_curvature_is_taken_by_its_structure() {
+        // With the hub's curvature negative, A is indefinite; the rows
+        // (which reach the hub) make the pivot the one of a convex problem
+        // or not, and the structure must agree with the dense path on
+        // which, and solve the same.
+        let mut indefinite_taken = 0;
+        for (corner, pinned) in [
+            (50.0, true),
+            (-5.0, false),
+            (-0.5, true),
+            (-50.0, true),
+            (-5e3, true),
+        ] {
+            let (a, rows) = star_pivot_with_corner(corner, pinned);
+            let m = a.to_dense();
+            let dense = Pivot::new(&m, &rows);
+            let structured = Pivot::new_structured(&a, &rows);
+
+            assert_eq!(structured.is_ok(), dense.is_ok(), "corner {corner}");
+            let (Ok(dense), Ok(structured)) = (dense, structured) else {
+                continue;
+            };
+            if m.clone().cholesky().is_none() {
+                indefinite_taken += 1;
+            }
+            let r_u = DVector::from_fn(a.order(), |i, _| (i as f64 * 0.37).sin());
+            let rows_count = rows.e.nrows();
+            let r_l = DVector::from_fn(rows_count, |i, _| 1.0 + i as f64);
+            let residual = |(u, l): (DVector<f64>, DVector<f64>)| {
+                let top = (&m * &u + rows.e.transpose() * &l - &r_u).amax();
+                let d_l = DVector::from_fn(rows_count, |i, _| rows.d[i] * l[i]);
+                let bottom = (&rows.e * &u - d_l - &r_l).amax();
+                top.max(bottom)
+            };
+            let (d, s) = (
+                residual(dense.solve_vector(&r_u, &r_l)),
+                residual(structured.solve_vector(&r_u, &r_l)),
+            );
+            assert!(
+                s < 1e-10 && s <= d.max(1e-12),
+                "corner {corner}: {s:e} against {d:e}"
+            );
+        }
+        assert!(
+            indefinite_taken > 0,
+            "no case with A indefinite and the pivot convex"
+        );
     }
 
     #[test]
