@@ -382,6 +382,11 @@ pub(crate) enum Unfactored {
     /// S is not positive definite by K's inertia, or its solve is not
     /// accurate (K too near singular for its inertia to be read).
     NotPositive,
+    /// Q was factorized with its inertia, and the pivot's rows' Schur
+    /// complement shows that M has not the inertia of a convex problem
+    /// ([`crate::nmpc::Pivot::new_structured`]): the count the dense path
+    /// would make.
+    NotConvex,
 }
 
 /// A symmetric matrix's count of positive eigenvalues.

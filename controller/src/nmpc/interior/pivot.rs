@@ -48,16 +48,25 @@ impl SchurFactor {
     /// doc, In(M) = In(Q) + In(S), so M has n positive and m negative
     /// eigenvalues exactly when −S has `q_negatives` negative ones (and no
     /// zero one).
-    fn new(minus_s: DMatrix<f64>, q_negatives: usize) -> Option<SchurFactor> {
+    /// Err(NotConvex) if it has not, Err(CannotTell) if an eigenvalue is
+    /// too near zero to count.
+    fn new(minus_s: DMatrix<f64>, q_negatives: usize) -> Result<SchurFactor, Unfactored> {
         if q_negatives == 0 {
-            return minus_s.cholesky().map(SchurFactor::Definite);
+            return minus_s
+                .cholesky()
+                .map(SchurFactor::Definite)
+                .ok_or(Unfactored::NotConvex);
         }
         let eigen = nalgebra::SymmetricEigen::new((&minus_s + minus_s.transpose()) * 0.5);
         let top = eigen.eigenvalues.amax();
+        if !top.is_finite() || eigen.eigenvalues.iter().any(|l| l.abs() <= 1e-13 * top) {
+            return Err(Unfactored::CannotTell);
+        }
         let negative = eigen.eigenvalues.iter().filter(|l| **l < 0.0).count();
-        let tiny = eigen.eigenvalues.iter().any(|l| l.abs() <= 1e-13 * top);
-        (top.is_finite() && !tiny && negative == q_negatives)
-            .then(|| SchurFactor::Indefinite(minus_s.lu()))
+        if negative != q_negatives {
+            return Err(Unfactored::NotConvex);
+        }
+        Ok(SchurFactor::Indefinite(minus_s.lu()))
     }
 
     fn solve_matrix(&self, b: DMatrix<f64>) -> DMatrix<f64> {
@@ -240,14 +249,17 @@ impl Pivot {
         }
         let wrong = WrongInertia { block: usize::MAX };
         let q = q_factor.ok_or(wrong)?;
-        Pivot::with_q(QFactor::Dense(q), rows, rho, 0)
+        Pivot::with_q(QFactor::Dense(q), rows, rho, 0).map_err(|_| wrong)
     }
 
     /// Factorizes M = [A, Eᵀ; E, −D] for an A known by its structure (a
     /// split node of many children: [`Structured`]), as [`Pivot::new`]
     /// does a dense one; Err(CannotTell) if the structure cannot tell,
-    /// Err(NotPositive) if its test says M has not the inertia of a convex
-    /// problem (a no the dense path may overturn).
+    /// Err(NotPositive) if no factorization of Q passed its tests (a no
+    /// the dense path may overturn), Err(NotConvex) if Q was factorized
+    /// and M has not the inertia of a convex problem (measured on the
+    /// stars of 50 and 100 leaves' CMPC: the dense path said the same
+    /// every time, 17 of 17).
     pub fn new_structured(a: &Structured, rows: &PivotRows) -> Result<Pivot, Unfactored> {
         let PivotRows { e, d, .. } = rows;
         let diagonal = a.diagonal();
@@ -282,11 +294,13 @@ impl Pivot {
             match q.try_factor_indefinite() {
                 Ok((factor, negatives)) => {
                     let q = QFactor::Structured(Box::new(factor));
-                    return Pivot::with_q(q, rows, rho, negatives)
-                        .map_err(|_| Unfactored::NotPositive);
+                    return Pivot::with_q(q, rows, rho, negatives);
                 }
-                // Another ρ changes the low-rank part only.
-                Err(Unfactored::CannotTell) => return Err(Unfactored::CannotTell),
+                // Another ρ changes the low-rank part only (and Q's
+                // factorization says nothing of M's convexity).
+                Err(Unfactored::CannotTell | Unfactored::NotConvex) => {
+                    return Err(Unfactored::CannotTell)
+                }
                 Err(Unfactored::NotPositive) => {}
             }
         }
@@ -300,9 +314,8 @@ impl Pivot {
         rows: &PivotRows,
         rho: f64,
         q_negatives: usize,
-    ) -> Result<Pivot, WrongInertia> {
+    ) -> Result<Pivot, Unfactored> {
         let PivotRows { e, d, kept, .. } = rows;
-        let wrong = WrongInertia { block: usize::MAX };
         let c = d.map(|v| 1.0 - rho * v);
         let m = e.nrows();
         let et = e.transpose();
@@ -312,7 +325,7 @@ impl Pivot {
         for i in 0..m {
             minus_s[(i, i)] += d[i];
         }
-        let s = SchurFactor::new(minus_s, q_negatives).ok_or(wrong)?;
+        let s = SchurFactor::new(minus_s, q_negatives)?;
         // The kept columns of M⁻¹ [0; I]: w_λ = −(−S)⁻¹ (I − ρ C E Q⁻¹Eᵀ),
         // w_u = Q⁻¹Eᵀ (ρ I − C w_λ), v_λ = ρ E w_u + w_λ.
         let k = kept.len();

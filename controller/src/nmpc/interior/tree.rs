@@ -40,7 +40,7 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::pivot::{Pivot, PivotRows, WrongInertia};
-use crate::nmpc::structured::{update_entries, Structured};
+use crate::nmpc::structured::{update_entries, Structured, Unfactored};
 
 /// A constraint row in the reduced (input) space: its coefficients on the
 /// inputs of one block, or of two blocks.
@@ -267,10 +267,15 @@ impl BlockMatrix {
             BlockMatrix::Structured { mut a, touched } => {
                 let hub: Vec<usize> = (0..touched.len()).filter(|&i| touched[i] > 1).collect();
                 a.split_hub(&hub);
-                // The structure's test of the inertia is not to be trusted
-                // when it says no (`Unfactored::NotPositive`): the dense
-                // pivot decides then.
-                Pivot::new_structured(&a, rows).or_else(|_| Pivot::new(&a.to_dense(), rows))
+                // Where the structure counted M's inertia and found it not
+                // convex, the dense pivot would count the same; where it
+                // could not tell, or no factorization passed its tests
+                // (`Unfactored::NotPositive`), the dense pivot decides.
+                match Pivot::new_structured(&a, rows) {
+                    Ok(pivot) => Ok(pivot),
+                    Err(Unfactored::NotConvex) => Err(WrongInertia { block: usize::MAX }),
+                    Err(_) => Pivot::new(&a.to_dense(), rows),
+                }
             }
         }
     }
