@@ -31,6 +31,17 @@ use crate::nmpc::{
 };
 use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
+/// The second starts of a CMPC solve that stops short (`second_start`):
+/// the t = 0 guess (1 kg/s per user), then every valve closed (0). The
+/// NLP is multimodal both ways. Valves closed on cold service pipes give
+/// no gradient toward opening them (the first start's trap), and a plan
+/// with flowing water gives none toward closing them. On the DESTEST
+/// houses at 17:00, when the set-point is about to fall, the shifted plan
+/// stopped (line search) at a cost of 6.07e7, and the plan of closed
+/// valves alone, rolled out, costs 3.70e7; at 18:00 the figures are
+/// 1.44e8 and 9.59e7.
+const SECOND_STARTS_KG_S: [f64; 2] = [1.0, 0.0];
+
 /// The buildings' models side by side.
 #[derive(Debug, Clone)]
 struct NetworkModel {
@@ -494,13 +505,13 @@ impl Controller for Cmpc {
             self.producer_applied,
         )?;
         let problems = &self.problem.problems;
-        let cold = || -> Vec<Vec<f64>> {
+        let cold = |user_flow_kg_s: f64| -> Vec<Vec<f64>> {
             let starts = cold_starts(
                 &self.network,
                 &self.problem.topology,
                 &locals,
                 self.producer_applied,
-                1.0,
+                user_flow_kg_s,
             );
             problems
                 .iter()
@@ -515,26 +526,31 @@ impl Controller for Cmpc {
                 .zip(plans)
                 .map(|(p, z)| p.shifted(z))
                 .collect(),
-            None => cold(),
+            None => cold(1.0),
         };
         let mut solved = self
             .problem
             .solve(&mut self.sqp, &locals, &previous, &self.tuning.sqp)?;
         // The NLP is multimodal (SPEC §3.4): a solve from the shifted plan
-        // that stops short may sit in a trap (valves closed on cold service
-        // pipes: no gradient toward opening them), so the t = 0 guess is
-        // tried as a second start and the cheaper usable plan kept.
+        // that stops short may sit in a trap, so it is tried again from
+        // the starts of `SECOND_STARTS_KG_S` and the cheapest usable plan
+        // kept.
         if self.tuning.second_start
             && self.plans.is_some()
             && solved.sqp.termination != Termination::Converged
         {
-            let other = self
-                .problem
-                .solve(&mut Sqp::new(), &locals, &cold(), &self.tuning.sqp)?;
-            if other.sqp.is_usable()
-                && (!solved.sqp.is_usable() || other.sqp.cost < solved.sqp.cost)
-            {
-                solved = other;
+            for user_flow_kg_s in SECOND_STARTS_KG_S {
+                let other = self.problem.solve(
+                    &mut Sqp::new(),
+                    &locals,
+                    &cold(user_flow_kg_s),
+                    &self.tuning.sqp,
+                )?;
+                if other.sqp.is_usable()
+                    && (!solved.sqp.is_usable() || other.sqp.cost < solved.sqp.cost)
+                {
+                    solved = other;
+                }
             }
         }
         self.last_instance = Some(CmpcInstance {

@@ -56,8 +56,10 @@ fn run_pair(dmpc: &str, cmpc: &str, until: f64, steps: usize) -> ((f64, f64, f64
 /// set-point falls at 18:00. From then on the flows go to zero, the
 /// coupled temperatures of an edge without flow are free, and the
 /// coordination fails on every step (the best round stands): measured,
-/// a worst discomfort of 36.4 K h against CMPC's 21.1. The night is not
-/// asserted.
+/// a worst discomfort of 36.4 K h against CMPC's 16.2. The night is not
+/// asserted. CMPC's own is: its second starts (the t = 0 guess, then
+/// every valve closed) keep its worst discomfort at 16.2 K h (21.1 with
+/// the t = 0 guess alone, 34.9 without).
 #[test]
 fn dmpc_on_the_destest_houses_matches_the_centralized_optimum_by_day() {
     let ((within, rounds, worst), cmpc_worst) = run_pair(
@@ -73,13 +75,17 @@ fn dmpc_on_the_destest_houses_matches_the_centralized_optimum_by_day() {
     assert!(within >= 0.95, "{within} of the steps within 1 %");
     assert!(rounds <= 10.0, "{rounds} rounds");
     assert!(worst.is_finite() && cmpc_worst.is_finite());
+    assert!(
+        cmpc_worst < 18.0,
+        "CMPC's worst discomfort {cmpc_worst} K h"
+    );
 }
 
 /// Half houses, half demands, under ALADIN with proximal weights of 1e6
 /// (the scenario's).
 #[test]
 fn dmpc_on_half_houses_half_demands_matches_the_centralized_optimum() {
-    // Measured: 98.9 % of the steps, 4.0 rounds, 12.85 against 18.65 K h.
+    // Measured: 98.9 % of the steps, 4.0 rounds, 12.85 against 17.47 K h.
     meets_the_criteria(
         "scenarios/destest/mixed-24h.json",
         "scenarios/destest/mixed-cmpc-24h.json",

@@ -310,10 +310,11 @@ pub struct DmpcTuning {
     /// How the buildings are coordinated (DMPC; CMPC ignores it).
     pub coordination: Coordination,
     /// CMPC: a solve that stops short of converging is tried again from
-    /// the t = 0 guess and the cheaper usable plan kept (the NLP is
-    /// multimodal, SPEC §3.4). Off by default, which keeps the paper's
-    /// CMPC runs as they were; on DESTEST-16 of paper buildings it cut
-    /// the night's worst discomfort from 34.9 to 21.1 K h.
+    /// the t = 0 guess and from every valve closed, and the cheapest
+    /// usable plan kept (the NLP is multimodal, SPEC §3.4). Off by
+    /// default, which keeps the paper's CMPC runs as they were; on
+    /// DESTEST-16 of paper buildings it cut the night's worst discomfort
+    /// from 34.9 to 21.1 K h (the t = 0 guess) and to 16.2 (both).
     pub second_start: bool,
 }
 
