@@ -332,11 +332,7 @@ impl Structured {
             let solved = factor.block_solve(&border);
             let schur = &corner - border.tr_mul(&solved);
             let eigen = SymmetricEigen::new((&schur + schur.transpose()) * 0.5);
-            let top = eigen.eigenvalues.amax();
-            if !top.is_finite() || eigen.eigenvalues.iter().any(|l| l.abs() <= 1e-13 * top) {
-                return Err(Unfactored::CannotTell);
-            }
-            hub_negative = eigen.eigenvalues.iter().filter(|l| **l < 0.0).count();
+            hub_negative = negative_count(&eigen.eigenvalues)?;
             factor.schur = Some(eigen);
             factor.border = border;
             factor.border_solved = solved;
@@ -387,6 +383,17 @@ pub(crate) enum Unfactored {
     /// ([`crate::nmpc::Pivot::new_structured`]): the count the dense path
     /// would make.
     NotConvex,
+}
+
+/// The count of negative `eigenvalues` (of a symmetric matrix);
+/// Err(CannotTell) if one is within 1e-13 of the largest magnitude of
+/// zero, or they are not finite: an inertia that cannot be read.
+pub(crate) fn negative_count(eigenvalues: &DVector<f64>) -> Result<usize, Unfactored> {
+    let top = eigenvalues.amax();
+    if !top.is_finite() || eigenvalues.iter().any(|l| l.abs() <= 1e-13 * top) {
+        return Err(Unfactored::CannotTell);
+    }
+    Ok(eigenvalues.iter().filter(|l| **l < 0.0).count())
 }
 
 /// A symmetric matrix's count of positive eigenvalues.

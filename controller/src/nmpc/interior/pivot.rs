@@ -7,7 +7,7 @@
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
-use crate::nmpc::structured::{Structured, StructuredFactor, Unfactored};
+use crate::nmpc::structured::{negative_count, Structured, StructuredFactor, Unfactored};
 
 /// Q's factorization: dense, or by its structure (a split node of many
 /// children, [`Pivot::new_structured`]).
@@ -58,12 +58,7 @@ impl SchurFactor {
                 .ok_or(Unfactored::NotConvex);
         }
         let eigen = nalgebra::SymmetricEigen::new((&minus_s + minus_s.transpose()) * 0.5);
-        let top = eigen.eigenvalues.amax();
-        if !top.is_finite() || eigen.eigenvalues.iter().any(|l| l.abs() <= 1e-13 * top) {
-            return Err(Unfactored::CannotTell);
-        }
-        let negative = eigen.eigenvalues.iter().filter(|l| **l < 0.0).count();
-        if negative != q_negatives {
+        if negative_count(&eigen.eigenvalues)? != q_negatives {
             return Err(Unfactored::NotConvex);
         }
         Ok(SchurFactor::Indefinite(minus_s.lu()))
