@@ -22,7 +22,7 @@ use serde::{Deserialize, Serialize};
 use crate::building::termination_code;
 use crate::dmpc::{
     check_network_controller, cold_starts, first_moves, local_data, BuildingProblem, DmpcTuning,
-    LocalData, LocalModel, Side, Snapshot, M_U,
+    LocalData, LocalModel, Side, Snapshot, COLD_START_USER_FLOW_KG_S, M_U,
 };
 use crate::error::{check_problem_memory, positive};
 use crate::network::ControlNetwork;
@@ -31,8 +31,8 @@ use crate::nmpc::{
 };
 use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, Profile};
 
-/// The second starts of a CMPC solve that stops short (`second_start`):
-/// the t = 0 guess (1 kg/s per user), then every valve closed (0). The
+/// The second starts of a CMPC solve that stops short (`second_start`),
+/// as every user's flow: the t = 0 guess, then every valve closed. The
 /// NLP is multimodal both ways. Valves closed on cold service pipes give
 /// no gradient toward opening them (the first start's trap), and a plan
 /// with flowing water gives none toward closing them. On the DESTEST
@@ -40,7 +40,7 @@ use crate::{Controller, ControllerError, Decision, DecisionHealth, Measurement, 
 /// stopped (line search) at a cost of 6.07e7, and the plan of closed
 /// valves alone, rolled out, costs 3.70e7; at 18:00 the figures are
 /// 1.44e8 and 9.59e7.
-const SECOND_STARTS_KG_S: [f64; 2] = [1.0, 0.0];
+const SECOND_STARTS_KG_S: [f64; 2] = [COLD_START_USER_FLOW_KG_S, 0.0];
 
 /// The buildings' models side by side.
 #[derive(Debug, Clone)]
@@ -526,7 +526,7 @@ impl Controller for Cmpc {
                 .zip(plans)
                 .map(|(p, z)| p.shifted(z))
                 .collect(),
-            None => cold(1.0),
+            None => cold(COLD_START_USER_FLOW_KG_S),
         };
         let mut solved = self
             .problem

@@ -127,8 +127,11 @@ pub(crate) fn check_network_controller(
     )
 }
 
+/// Every user's flow in SPEC §3.3's t = 0 guess [kg/s].
+pub(crate) const COLD_START_USER_FLOW_KG_S: f64 = 1.0;
+
 /// The t = 0 guesses of every node (SPEC §3.3): every user
-/// `user_flow_kg_s` (SPEC: 1 kg/s; a node's inflow is that times the
+/// `user_flow_kg_s` (SPEC: [`COLD_START_USER_FLOW_KG_S`]; a node's inflow is that times the
 /// buildings of its subtree, plus what its draws draw first), no bypass
 /// flow, states held, neighbour temperatures from the measurements.
 pub(crate) fn cold_starts(

@@ -706,7 +706,7 @@ impl Coordinator for Aladin {
         if share > 0.0 && share.is_finite() {
             share
         } else {
-            1.0
+            crate::dmpc::COLD_START_USER_FLOW_KG_S
         }
     }
 }

@@ -345,7 +345,7 @@ pub trait Coordinator: std::fmt::Debug + Send {
         _buildings: usize,
         _max_user_flow_kg_s: f64,
     ) -> f64 {
-        1.0
+        crate::dmpc::COLD_START_USER_FLOW_KG_S
     }
 }
 
