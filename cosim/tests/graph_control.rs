@@ -53,8 +53,8 @@ fn run_pair(dmpc: &str, cmpc: &str, until: f64, steps: usize) -> ((f64, f64, f64
 }
 
 /// The DESTEST day of paper buildings meets the criteria until the
-/// set-point falls at 18:00. From then on the flows go to zero, the
-/// coupled temperatures of an edge without flow are free, and the
+/// set-point falls at 18:00. From then on no water flows, the buildings'
+/// local solves stop at their iteration limit in every round, and the
 /// coordination fails on every step (the best round stands): measured,
 /// a worst discomfort of 36.4 K h against CMPC's 16.2. The night is not
 /// asserted. CMPC's own is: its second starts (the t = 0 guess, then
