@@ -94,6 +94,8 @@ impl Dynamics for NetworkModel {
 /// The centralized NLP of a network.
 #[derive(Debug, Clone)]
 pub struct CentralizedProblem {
+    /// The network (its node kinds give the second starts).
+    network: ControlNetwork,
     problems: Vec<BuildingProblem>,
     /// The edges the couplings join.
     topology: Topology,
@@ -172,6 +174,7 @@ impl CentralizedProblem {
                 .collect::<Vec<_>>()
         };
         Ok(CentralizedProblem {
+            network: network.clone(),
             x_offsets: offsets(|p| p.role.state_count()),
             u_offsets: offsets(|p| p.role.input_count()),
             problems,
@@ -179,6 +182,77 @@ impl CentralizedProblem {
             steps: tuning.horizon_steps,
             sample_time_s,
         })
+    }
+
+    /// SPEC §3.3's t = 0 guess with `user_flow_kg_s` per user, from the
+    /// producer set-points `locals` carry (the root's).
+    fn cold_start(
+        &self,
+        locals: &[LocalData],
+        user_flow_kg_s: f64,
+    ) -> Result<Vec<Vec<f64>>, ControllerError> {
+        let Some(producer_applied) = locals
+            .get(self.topology.root())
+            .and_then(|l| l.producer_applied)
+        else {
+            return Err(ControllerError::invalid(
+                "local data: producer_applied",
+                f64::NAN,
+                "the producer set-points applied before, in the root's data",
+            ));
+        };
+        let starts = cold_starts(
+            &self.network,
+            &self.topology,
+            locals,
+            producer_applied,
+            user_flow_kg_s,
+        );
+        Ok(self
+            .problems
+            .iter()
+            .zip(locals)
+            .zip(&starts)
+            .map(|((p, l), s)| p.cold_start(l, s))
+            .collect())
+    }
+
+    /// The NLP is multimodal (SPEC §3.4): a solve that stopped short may
+    /// sit in a trap, so it is tried again from the starts of
+    /// `SECOND_STARTS_KG_S`, and `solved` becomes the cheapest usable
+    /// plan.
+    fn second_starts(
+        &self,
+        solved: &mut CmpcSolution,
+        locals: &[LocalData],
+        settings: &SqpSettings,
+    ) -> Result<(), ControllerError> {
+        if solved.sqp.termination == Termination::Converged {
+            return Ok(());
+        }
+        for user_flow_kg_s in SECOND_STARTS_KG_S {
+            let start = self.cold_start(locals, user_flow_kg_s)?;
+            let other = self.solve(&mut Sqp::new(), locals, &start, settings)?;
+            if other.sqp.is_usable()
+                && (!solved.sqp.is_usable() || other.sqp.cost < solved.sqp.cost)
+            {
+                *solved = other;
+            }
+        }
+        Ok(())
+    }
+
+    /// A solve from `start`, then from the second starts if it stopped
+    /// short.
+    pub fn solve_from_starts(
+        &self,
+        locals: &[LocalData],
+        start: &[Vec<f64>],
+        settings: &SqpSettings,
+    ) -> Result<CmpcSolution, ControllerError> {
+        let mut solved = self.solve(&mut Sqp::new(), locals, start, settings)?;
+        self.second_starts(&mut solved, locals, settings)?;
+        Ok(solved)
     }
 
     fn sizes(&self) -> (usize, usize) {
@@ -337,14 +411,16 @@ impl CentralizedProblem {
     }
 
     /// The oracle of SPEC §3.4: the centralized cost of a DMPC plan against
-    /// a CMPC solve started from it.
+    /// a CMPC solve started from it, and from the second starts if that
+    /// stops short ([`CentralizedProblem::solve_from_starts`]): the
+    /// cheapest plan CMPC finds, whatever CMPC's own `second_start`.
     pub fn oracle(
         &self,
         snapshot: &Snapshot,
         settings: &SqpSettings,
     ) -> Result<OracleGap, ControllerError> {
         let (dmpc_cost, coupling_violation) = self.cost(snapshot)?;
-        let solved = self.solve(&mut Sqp::new(), &snapshot.locals, &snapshot.plans, settings)?;
+        let solved = self.solve_from_starts(&snapshot.locals, &snapshot.plans, settings)?;
         let cmpc_cost = solved.sqp.cost;
         let (_, h) = self.build(&snapshot.locals);
         let cmpc_coupling_violation = equality_violation(&h, &solved.sqp.z);
@@ -427,7 +503,7 @@ impl CmpcInstance {
 /// The centralized controller.
 #[derive(Debug)]
 pub struct Cmpc {
-    network: ControlNetwork,
+    /// The centralized problem, with the network.
     problem: CentralizedProblem,
     sample_time_s: f64,
     ambient_k: Profile,
@@ -460,7 +536,6 @@ impl Cmpc {
         )?;
         let problem = CentralizedProblem::new(&network, sample_time_s, tuning)?;
         Ok(Cmpc {
-            network,
             problem,
             sample_time_s,
             ambient_k,
@@ -497,7 +572,7 @@ impl Controller for Cmpc {
 
     fn decide(&mut self, m: &Measurement) -> Result<Decision, ControllerError> {
         let locals = local_data(
-            &self.network,
+            &self.problem.network,
             &self.problem.problems,
             &self.ambient_k,
             &self.setpoints_k,
@@ -505,56 +580,27 @@ impl Controller for Cmpc {
             self.producer_applied,
         )?;
         let problems = &self.problem.problems;
-        let cold = |user_flow_kg_s: f64| -> Vec<Vec<f64>> {
-            let starts = cold_starts(
-                &self.network,
-                &self.problem.topology,
-                &locals,
-                self.producer_applied,
-                user_flow_kg_s,
-            );
-            problems
-                .iter()
-                .zip(&locals)
-                .zip(&starts)
-                .map(|((p, l), s)| p.cold_start(l, s))
-                .collect()
-        };
         let previous: Vec<Vec<f64>> = match &self.plans {
             Some(plans) => problems
                 .iter()
                 .zip(plans)
                 .map(|(p, z)| p.shifted(z))
                 .collect(),
-            None => cold(COLD_START_USER_FLOW_KG_S),
+            None => self
+                .problem
+                .cold_start(&locals, COLD_START_USER_FLOW_KG_S)?,
         };
         let mut solved = self
             .problem
             .solve(&mut self.sqp, &locals, &previous, &self.tuning.sqp)?;
-        // The NLP is multimodal (SPEC §3.4): a solve from the shifted plan
-        // that stops short may sit in a trap, so it is tried again from
-        // the starts of `SECOND_STARTS_KG_S` and the cheapest usable plan
-        // kept.
-        if self.tuning.second_start
-            && self.plans.is_some()
-            && solved.sqp.termination != Termination::Converged
-        {
-            for user_flow_kg_s in SECOND_STARTS_KG_S {
-                let other = self.problem.solve(
-                    &mut Sqp::new(),
-                    &locals,
-                    &cold(user_flow_kg_s),
-                    &self.tuning.sqp,
-                )?;
-                if other.sqp.is_usable()
-                    && (!solved.sqp.is_usable() || other.sqp.cost < solved.sqp.cost)
-                {
-                    solved = other;
-                }
-            }
+        // From the shifted plan only: at t = 0 the start is the first of
+        // the second starts.
+        if self.tuning.second_start && self.plans.is_some() {
+            self.problem
+                .second_starts(&mut solved, &locals, &self.tuning.sqp)?;
         }
         self.last_instance = Some(CmpcInstance {
-            network: self.network.clone(),
+            network: self.problem.network.clone(),
             sample_time_s: self.sample_time_s,
             tuning: self.tuning,
             locals,

@@ -3,6 +3,9 @@
 //! step, written by `dhn run --dump-instances`): the interior-point method
 //! reaches the optimum the condensed SQP reaches from the same start.
 //!
+//! `destest-16-step-00068.json` is `destest/cmpc-24h` at 17:00, where the
+//! shifted plan is a trap (below).
+//!
 //! `tests/data/cmpc/references.json` holds the condensed SQP's converged
 //! cost of every instance (method `sqp`, layout `condensed`, up to 1000
 //! iterations: it converges linearly on these problems, 16 to 295
@@ -13,7 +16,7 @@ use std::collections::BTreeMap;
 use std::path::PathBuf;
 
 use controller::nmpc::{NlpMethod, QpLayout, Sqp, SqpSettings, Termination};
-use controller::CmpcInstance;
+use controller::{CentralizedProblem, CmpcInstance};
 use serde::Deserialize;
 
 #[derive(Debug, Deserialize)]
@@ -74,4 +77,28 @@ fn the_condensed_sqp_still_reaches_its_recorded_optimum() {
         });
         assert!(gap.abs() <= 1e-9, "{name}: relative gap {gap}");
     }
+}
+
+/// DESTEST-16's houses at 17:00, an hour before the set-point falls from
+/// 23 to 18 °C: from the shifted plan (water flowing) the interior point
+/// stops at its line search, at a cost of 6.07e7, with no gradient toward
+/// closing the valves; every valve closed, the second starts' last, leads
+/// to 3.66e7. What CMPC's `second_start` and the `--cmpc-gap` oracle use.
+#[test]
+fn the_second_starts_leave_the_trap_of_flowing_water() {
+    let inst = instance("destest-16-step-00068.json");
+    let first = inst.solve(&mut Sqp::new()).expect("a valid instance");
+    assert_ne!(first.sqp.termination, Termination::Converged);
+    let problem = CentralizedProblem::new(&inst.network, inst.sample_time_s, inst.tuning)
+        .expect("a valid problem");
+    let best = problem
+        .solve_from_starts(&inst.locals, &inst.start, &inst.tuning.sqp)
+        .expect("a valid instance");
+    assert!(best.sqp.is_usable(), "{:?}", best.sqp.termination);
+    assert!(
+        best.sqp.cost < 0.7 * first.sqp.cost,
+        "{} against {} from the shifted plan",
+        best.sqp.cost,
+        first.sqp.cost
+    );
 }

@@ -114,9 +114,10 @@ enum Command {
         #[arg(long)]
         dump_instances: bool,
         /// DMPC only: after every decision solve CMPC from the same state,
-        /// started from the DMPC plan, and write the relative gap of the
-        /// plan's centralized cost as `ctrl.cmpc_gap` (slow: one
-        /// centralized NLP per step).
+        /// started from the DMPC plan (and, if that stops short, from
+        /// CMPC's second starts, keeping the cheapest), and write the
+        /// relative gap of the plan's centralized cost as `ctrl.cmpc_gap`
+        /// (slow: one to three centralized NLPs per step).
         #[arg(long)]
         cmpc_gap: bool,
         /// Allow a run of up to N steps (default 100000, at most 2^53 =

@@ -14,7 +14,8 @@
 //! also as `admm.csv` and `admm`), read from the concrete
 //! [`controller::Dmpc`] ([`BuiltController::Dmpc`]) after each decision.
 //! With [`RunOptions::cmpc_gap`], the CMPC oracle (SPEC §3.4) is solved
-//! from every DMPC decision's state and plan, its relative gap written as
+//! from every DMPC decision's state and plan (and from CMPC's second
+//! starts if that stops short), its relative gap written as
 //! `ctrl.cmpc_gap`. A run that stops midway keeps everything up to the
 //! failure and says so; a panic in the controller or the master is such a
 //! failure ([`guard`]), and a signal ([`crate::interrupt`]) stops the run at
