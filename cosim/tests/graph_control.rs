@@ -12,14 +12,14 @@ use std::path::Path;
 
 use common::{repo, rows, run_quiet, scenario_copy, summary};
 
-/// What a DMPC run with the oracle gives from the first hour on, before
-/// `until` [s]: the share of the steps within 1 % of CMPC, the mean
+/// What a DMPC run with the oracle gives from the first hour on: the
+/// share of the steps within 1 % of CMPC, the mean
 /// coordination rounds; and the run's worst discomfort [K h]. `steps` in
 /// that window must carry a gap.
-fn judged(out: &Path, until: f64, steps: usize) -> (f64, f64, f64) {
+fn judged(out: &Path, steps: usize) -> (f64, f64, f64) {
     let window: Vec<(f64, f64)> = rows(&out.join("results.csv"))
         .iter()
-        .filter(|r| r["time"] >= 3600.0 && r["time"] < until)
+        .filter(|r| r["time"] >= 3600.0)
         .filter_map(|r| Some((*r.get("ctrl.cmpc_gap")?, r["ctrl.aladin.rounds"])))
         .collect();
     assert_eq!(window.len(), steps, "steps with a gap");
@@ -44,37 +44,31 @@ fn worst_discomfort(out: &Path) -> f64 {
         .expect("discomfort")
 }
 
-fn run_pair(dmpc: &str, cmpc: &str, until: f64, steps: usize) -> ((f64, f64, f64), f64) {
+fn run_pair(dmpc: &str, cmpc: &str, steps: usize) -> ((f64, f64, f64), f64) {
     let dir = tempfile::tempdir().expect("temp dir");
     let (d, c) = (dir.path().join("dmpc"), dir.path().join("cmpc"));
     run_quiet(&repo().join(dmpc), &d, &["--cmpc-gap"]);
     run_quiet(&repo().join(cmpc), &c, &[]);
-    (judged(&d, until, steps), worst_discomfort(&c))
+    (judged(&d, steps), worst_discomfort(&c))
 }
 
-/// The DESTEST day of paper buildings meets the criteria until the
-/// set-point falls at 18:00. From then on no water flows, the buildings'
-/// local solves stop at their iteration limit in every round, and the
-/// coordination fails on every step (the best round stands): measured,
-/// a worst discomfort of 36.4 K h against CMPC's 16.2. The night is not
-/// asserted. CMPC's own is: its second starts (the t = 0 guess, then
-/// every valve closed) keep its worst discomfort at 16.2 K h (21.1 with
-/// the t = 0 guess alone, 34.9 without).
+/// The DESTEST day of paper buildings. From 18:00, when the set-point
+/// falls, no water flows for an hour and the coordination fails on those
+/// steps (the buildings' local solves stop at their iteration limit in
+/// every round); each step after one that failed starts cold, and once the
+/// valves open the rounds converge again. Measured: 97.8 % of the steps
+/// within 1 %, 5.1 rounds, a worst discomfort of 16.24 K h against CMPC's
+/// 16.2; warm-started from the failed steps instead, the coordination
+/// failed until midnight (36.4 K h). CMPC's own second starts (the t = 0
+/// guess, then every valve closed) keep its worst discomfort at 16.2 K h
+/// (21.1 with the t = 0 guess alone, 34.9 without).
 #[test]
-fn dmpc_on_the_destest_houses_matches_the_centralized_optimum_by_day() {
-    let ((within, rounds, worst), cmpc_worst) = run_pair(
+fn dmpc_on_the_destest_houses_matches_the_centralized_optimum() {
+    let cmpc_worst = meets_the_criteria(
         "scenarios/destest/dmpc-24h.json",
         "scenarios/destest/cmpc-24h.json",
-        18.0 * 3600.0,
-        68,
+        92,
     );
-    eprintln!(
-        "destest, 1–18 h: {within} within 1 %, {rounds} rounds; {worst} against {cmpc_worst} K h"
-    );
-    // Measured: every step from 1 h to 18 h, 3.8 rounds.
-    assert!(within >= 0.95, "{within} of the steps within 1 %");
-    assert!(rounds <= 10.0, "{rounds} rounds");
-    assert!(worst.is_finite() && cmpc_worst.is_finite());
     assert!(
         cmpc_worst < 18.0,
         "CMPC's worst discomfort {cmpc_worst} K h"
@@ -95,9 +89,10 @@ fn dmpc_on_half_houses_half_demands_matches_the_centralized_optimum() {
 
 /// Issue 28's criteria: from the first hour on, ≥ 95 % of the steps within
 /// 1 % of CMPC from the same state, ≤ 10 rounds on average, and a worst
-/// discomfort within 5 % of CMPC's own closed loop.
-fn meets_the_criteria(dmpc: &str, cmpc: &str, steps: usize) {
-    let ((within, rounds, worst), cmpc_worst) = run_pair(dmpc, cmpc, f64::INFINITY, steps);
+/// discomfort within 5 % of CMPC's own closed loop; CMPC's worst
+/// discomfort.
+fn meets_the_criteria(dmpc: &str, cmpc: &str, steps: usize) -> f64 {
+    let ((within, rounds, worst), cmpc_worst) = run_pair(dmpc, cmpc, steps);
     eprintln!("{dmpc}: {within} within 1 %, {rounds} rounds, {worst} against {cmpc_worst} K h");
     assert!(within >= 0.95, "{within} of the steps within 1 %");
     assert!(rounds <= 10.0, "{rounds} rounds");
@@ -105,6 +100,7 @@ fn meets_the_criteria(dmpc: &str, cmpc: &str, steps: usize) {
         worst <= 1.05 * cmpc_worst,
         "DMPC's worst discomfort {worst} K h against CMPC's {cmpc_worst}"
     );
+    cmpc_worst
 }
 
 #[test]

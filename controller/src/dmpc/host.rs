@@ -305,9 +305,11 @@ impl Host {
         }
         let mut previous = Vec::with_capacity(self.agents.len());
         for ((agent, local), input) in self.agents.iter().zip(&locals).zip(inputs) {
+            // A building told to start cold does (restarted, or every
+            // building after a step that did not converge).
             previous.push(match (&input.cold_start, self.started) {
-                (_, true) => agent.problem.shifted(&agent.plan),
-                (Some(start), false) => agent.problem.cold_start(local, start),
+                (Some(start), _) => agent.problem.cold_start(local, start),
+                (None, true) => agent.problem.shifted(&agent.plan),
                 (None, false) => {
                     return Err(ControllerError::invalid(
                         "agent input: cold_start",

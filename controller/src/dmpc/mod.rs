@@ -236,6 +236,9 @@ pub struct Dmpc {
     threads: usize,
     producer_applied: (f64, f64),
     started: bool,
+    /// The next step starts every building cold
+    /// ([`Coordination::restarts_after_failure`]).
+    restart: bool,
     last_report: Option<CoordinationReport>,
     last_snapshot: Option<Snapshot>,
 }
@@ -282,6 +285,7 @@ impl Dmpc {
             tuning,
             producer_applied: initial_producer,
             started: false,
+            restart: false,
             last_report: None,
             last_snapshot: None,
         })
@@ -490,10 +494,16 @@ impl Controller for Dmpc {
 
     fn decide(&mut self, m: &Measurement) -> Result<Decision, ControllerError> {
         let n = self.topology.len();
-        let fresh = match &mut self.agents {
+        let mut fresh = match &mut self.agents {
             Agents::Processes(remote) if self.started => remote.fresh(),
             _ => Vec::new(),
         };
+        // After a step that did not converge every building starts cold,
+        // as if restarted: its t = 0 guess, its edges' multipliers
+        // forgotten.
+        if self.started && self.restart {
+            fresh = (0..n).collect();
+        }
         let cold: Vec<usize> = if self.started {
             fresh.clone()
         } else {
@@ -553,6 +563,8 @@ impl Controller for Dmpc {
             termination: outcome.termination,
             work,
         };
+        self.restart = self.tuning.coordination.restarts_after_failure()
+            && report.termination != CoordinationTermination::Converged;
         let mut diagnostics = self.coordinator.diagnostics(&report);
         diagnostics.extend([if failed { 1.0 } else { 0.0 }, plan_cost]);
         for (t, it) in report

@@ -98,6 +98,16 @@ impl Coordination {
         }
     }
 
+    /// Whether a time step after one whose rounds did not converge starts
+    /// cold (ALADIN's `restart_after_failure`; ADMM, whose steps often end
+    /// at its iteration limit, keeps its warm start).
+    pub fn restarts_after_failure(&self) -> bool {
+        match self {
+            Coordination::Admm(_) => false,
+            Coordination::Aladin(s) => s.restart_after_failure,
+        }
+    }
+
     /// The most rounds of one time step.
     pub fn round_limit(&self) -> usize {
         match self {

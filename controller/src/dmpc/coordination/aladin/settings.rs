@@ -58,6 +58,16 @@ pub struct AladinSettings {
     /// the optimum instead of 96 %, worst discomfort 29.7 K h instead of
     /// 16.9): 30 stays the default.
     pub local_max_iterations: usize,
+    /// After a time step whose rounds did not converge, the next starts
+    /// every building cold (SPEC §3.3's t = 0 guess, multipliers zero)
+    /// instead of from the shifted plans and multipliers, which such a
+    /// step leaves mismatched (temperature copies hundreds of kelvin
+    /// apart). On DESTEST-16's houses, where the coordination fails while
+    /// no water flows from 18:00, warm starts from those steps kept it
+    /// failing until midnight (worst discomfort 36.4 K h, 74 % of the
+    /// steps converged); starting cold it converges again once the
+    /// valves open (16.24 K h against CMPC's 16.2, 95 %).
+    pub restart_after_failure: bool,
 }
 
 impl Default for AladinSettings {
@@ -75,6 +85,7 @@ impl Default for AladinSettings {
             levenberg_start: 1e2,
             levenberg_max: 1e9,
             local_max_iterations: 30,
+            restart_after_failure: true,
         }
     }
 }
