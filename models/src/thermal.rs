@@ -65,6 +65,46 @@ impl Volume {
     pub fn exchange_w(&self, temp_k: f64, env_k: f64) -> f64 {
         self.conductance_w_k * (temp_k - env_k)
     }
+
+    /// What one inflow's product ṁ_in T_in adds to [`Volume::rate`] per
+    /// unit, c_p / C [1/kg] (the controllers' streams of a node's mixed
+    /// returns).
+    pub fn inflow_coefficient(&self, specific_heat_j_kg_k: f64) -> f64 {
+        specific_heat_j_kg_k / self.heat_capacity_j_k
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{Inflow, Volume};
+
+    #[test]
+    fn an_inflow_adds_its_coefficient_times_its_flow_and_temperature() {
+        let v = Volume {
+            heat_capacity_j_k: 3.7e6,
+            conductance_w_k: 12.0,
+        };
+        let cp = 4186.0;
+        let at = |temp_k: f64| {
+            let inflows = [
+                Inflow {
+                    mass_flow_kg_s: 1.5,
+                    temp_k: 330.0,
+                },
+                Inflow {
+                    mass_flow_kg_s: 0.8,
+                    temp_k,
+                },
+            ];
+            v.rate(cp, &inflows, 2.3, 320.0, 281.0)
+        };
+        let slope = (at(345.0) - at(335.0)) / 10.0;
+        let expected = v.inflow_coefficient(cp) * 0.8;
+        assert!(
+            (slope - expected).abs() <= 1e-9 * expected,
+            "{slope} against {expected}"
+        );
+    }
 }
 
 /// The building as one lumped heat capacity, heated by its exchanger S2 and

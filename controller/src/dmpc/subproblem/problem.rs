@@ -262,7 +262,7 @@ impl Dynamics for LocalModel {
             return Vec::new();
         }
         let nx = role.state_count();
-        let coefficient = self.specific_heat / self.coefficients.ret.heat_capacity_j_k;
+        let coefficient = self.coefficients.ret.inflow_coefficient(self.specific_heat);
         (0..role.children)
             .map(|j| Stream {
                 row: role.return_state(),
