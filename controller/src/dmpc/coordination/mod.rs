@@ -158,22 +158,30 @@ pub(super) fn parallel<A: Send, T: Send>(
         done
     };
     let mut slots: Vec<Option<T>> = (0..n).map(|_| None).collect();
-    std::thread::scope(|scope| {
-        let handles: Vec<_> = (1..threads).map(|_| scope.spawn(work)).collect();
-        let mine = work();
-        for (i, t) in mine {
-            slots[i] = Some(t);
-        }
-        for h in handles {
-            for (i, t) in h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)) {
-                slots[i] = Some(t);
-            }
-        }
-    });
+    for (i, t) in on_threads(threads, work) {
+        slots[i] = Some(t);
+    }
     slots
         .into_iter()
         .map(|t| t.expect("every item is taken once"))
         .collect()
+}
+
+/// What `worker` returns, run on `threads` threads at once (this one
+/// among them): every thread's (index, value) pairs, mine first. A thread's
+/// panic is resumed here once the others have ended.
+pub(super) fn on_threads<T: Send>(
+    threads: usize,
+    worker: impl Fn() -> Vec<(usize, T)> + Sync,
+) -> Vec<(usize, T)> {
+    std::thread::scope(|scope| {
+        let handles: Vec<_> = (1..threads).map(|_| scope.spawn(&worker)).collect();
+        let mut all = worker();
+        for h in handles {
+            all.extend(h.join().unwrap_or_else(|e| std::panic::resume_unwind(e)));
+        }
+        all
+    })
 }
 
 /// Why the rounds of a time step ended.

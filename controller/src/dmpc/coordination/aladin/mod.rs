@@ -19,10 +19,10 @@
 //!    inequalities kept as inequalities), solved by an
 //!    interior-point method whose every Newton system is one elimination
 //!    sweep from the leaves to the network's center and one substitution
-//!    sweep back, the center's branches in parallel: a building sends its
-//!    neighbour toward the center only the edge's block of its inverse
-//!    (4K × 4K) and a 4K-vector, and gets back the change of its coupled
-//!    quantities (4K). A pivot without the inertia of a convex problem is
+//!    sweep back, on threads (a building once its neighbours are swept): a
+//!    building sends its neighbour toward the center only the edge's block
+//!    of its inverse (4K × 4K) and a 4K-vector, and gets back the change of
+//!    its coupled quantities (4K). A pivot without the inertia of a convex problem is
 //!    regularized by its own building.
 //! 5. **Update**: z_i ← y_i + Δy_i, λ ← λ_QP. A round whose level (largest
 //!    residual over its tolerance) is more than twice the last accepted

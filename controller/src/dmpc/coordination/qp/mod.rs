@@ -15,8 +15,8 @@
 //! eliminates its inputs, its mass balances and the rows of its edge toward
 //! the center and sends its neighbour there the edge's block of its inverse
 //! and a vector (4K × 4K, 4K); that neighbour sends back the change of its
-//! coupled quantities. The center's branches are swept at once, on their
-//! own threads (a line's two halves). Its
+//! coupled quantities. The sweeps run on threads, each building as soon as
+//! those it waits for are done ([`Elimination::sweep`]). Its
 //! inequalities stay inside the building: their slacks t and multipliers z
 //! enter its pivot as Gᵀ (z/t) G. The step length (fraction to the
 //! boundary) and the barrier parameter are minima and sums over the
@@ -28,6 +28,8 @@
 //! infeasible (its slack s and so λ_QP explode). Both were measured; the
 //! inequalities are kept as inequalities here.
 
+use std::sync::Mutex;
+
 use nalgebra::{DMatrix, DVector};
 
 mod convexity;
@@ -36,9 +38,9 @@ mod interior;
 
 use convexity::{Convexity, NodeConvexity};
 pub(super) use elimination::Elimination;
+use elimination::{into_inner, lock, Toward};
 use interior::{boundary, refused_for, Direction, Interior, FAR_OPS};
 
-use super::parallel;
 use crate::dmpc::carrier::{Carrier, Kind, Reduce};
 use crate::dmpc::subproblem::{Coupling, Sensitivity};
 use crate::nmpc::qp_structure::{update_entries, Entries, SPARSE_ROW};
@@ -400,7 +402,7 @@ impl CoupledQp<'_> {
         also: impl Fn(usize, &Swept) -> Vec<f64>,
     ) -> (Direction, Vec<f64>) {
         // Building b's right-hand side, and its inequalities' step once its
-        // inputs' step is known: each on the thread of its branch.
+        // inputs' step is known: each on the thread of its sweep.
         let r_u = |b: usize| {
             let (g, h) = &point.data[b];
             let t = &point.t[b];
@@ -468,7 +470,7 @@ impl CoupledQp<'_> {
     }
 
     /// Factorizes one Newton system by the elimination sweep from the
-    /// leaves to the center ([`Elimination`]; its branches in parallel),
+    /// leaves to the center ([`Elimination::sweep`], on threads),
     /// every building's block ([`Self::block`], from its inequalities'
     /// z/t `ratios[b]`) with its rows `rows[b]` (its mass balances and the
     /// rows of its edge toward the center): a building takes its outer
@@ -485,46 +487,22 @@ impl CoupledQp<'_> {
         ratios: &[DVector<f64>],
         convexity: &mut Convexity,
     ) -> Vec<Option<Pivot>> {
-        let n = self.sens.len();
-        let order = self.elimination;
-        let carrier = self.carrier;
-        let mut take = |b: usize| (b, std::mem::take(&mut convexity.0[b]));
-        let mut jobs: Vec<Vec<(usize, NodeConvexity)>> = order
-            .branches
-            .iter()
-            .map(|branch| {
-                branch
-                    .iter()
-                    .filter(|&&b| carrier.hosts(b))
-                    .map(|&b| take(b))
-                    .collect()
-            })
+        let slots: Vec<Mutex<NodeConvexity>> = std::mem::take(&mut convexity.0)
+            .into_iter()
+            .map(Mutex::new)
             .collect();
-        let root_job = carrier.hosts(order.root).then(|| take(order.root));
-        type Done = (usize, Option<Pivot>, NodeConvexity);
-        let branches: Vec<Vec<Done>> = parallel(&mut jobs, self.sweep_threads(), |_, job| {
-            std::mem::take(job)
-                .into_iter()
-                .map(|(b, mut conv)| {
-                    let node = self.factor_node(b, &rows[b], &ratios[b], &mut conv);
-                    (b, node, conv)
-                })
-                .collect()
-        });
-        let mut nodes: Vec<Option<Pivot>> = (0..n).map(|_| None).collect();
-        for (b, node, conv) in
-            branches
-                .into_iter()
-                .flatten()
-                .chain(root_job.map(|(b, mut conv)| {
-                    let node = self.factor_node(b, &rows[b], &ratios[b], &mut conv);
-                    (b, node, conv)
-                }))
-        {
-            nodes[b] = node;
-            convexity.0[b] = conv;
-        }
-        nodes
+        let carrier = self.carrier;
+        let nodes = self.elimination.sweep(
+            Toward::Center,
+            self.sweep_threads(),
+            |b| carrier.hosts(b),
+            |b| {
+                let mut conv = lock(&slots[b]);
+                self.factor_node(b, &rows[b], &ratios[b], &mut conv)
+            },
+        );
+        convexity.0 = slots.into_iter().map(into_inner).collect();
+        nodes.into_iter().map(Option::flatten).collect()
     }
 
     /// Building b's pivot block: W + Gᵀ diag(z/t) G + σ I, its
@@ -695,9 +673,9 @@ impl CoupledQp<'_> {
     /// elimination sweep of vectors from the leaves to the center (a
     /// building sends its inner neighbour its edge's part of its forward
     /// solution), and the substitution back (a building sends its outer
-    /// neighbours the change of its coupled quantities); the branches in
-    /// parallel. A building's right-hand side is built, and `finish` run on
-    /// its new inputs, on the thread of its branch: the result holds
+    /// neighbours the change of its coupled quantities), both on threads.
+    /// A building's right-hand side is built, and `finish` run on
+    /// its new inputs, on the thread that swept it: the result holds
     /// `finish`'s value for every building, in building order.
     fn solve_with<X: Send>(
         &self,
@@ -749,75 +727,44 @@ impl CoupledQp<'_> {
                 carrier.send(b, c, Kind::Change, q.as_slice().to_vec());
             }
         };
-        let mut jobs: Vec<&[usize]> = order.branches.iter().map(Vec::as_slice).collect();
-        let branches = parallel(&mut jobs, self.sweep_threads(), |_, job| {
-            let mut forward: Vec<Option<Forward>> = vec![None; n];
-            for &b in job.iter().filter(|&&b| carrier.hosts(b)) {
-                forward[b] = Some(forward_of(b));
-            }
-            forward
-        });
-        let mut forward: Vec<Option<Forward>> = vec![None; n];
-        for part in branches {
-            for (b, f) in part.into_iter().enumerate() {
-                if f.is_some() {
-                    forward[b] = f;
-                }
-            }
-        }
-        let root = order.root;
-        let root_u = carrier.hosts(root).then(|| {
-            let (u, _) = forward_of(root);
-            changes(root, &u);
-            u
-        });
-        // Inner neighbours before outer ones.
-        let mut jobs: Vec<Vec<(usize, Option<Forward>)>> = order
-            .branches
-            .iter()
-            .map(|branch| {
-                branch
-                    .iter()
-                    .rev()
-                    .filter(|&&b| carrier.hosts(b))
-                    .map(|&b| (b, forward[b].take()))
-                    .collect()
-            })
+        let hosts = |b: usize| carrier.hosts(b);
+        let forward: Vec<Mutex<Option<Forward>>> = order
+            .sweep(Toward::Center, self.sweep_threads(), hosts, forward_of)
+            .into_iter()
+            .map(Mutex::new)
             .collect();
-        let branches = parallel(&mut jobs, self.sweep_threads(), |_, job| {
-            let mut done = Vec::with_capacity(job.len());
-            for (b, own) in std::mem::take(job) {
-                let edge = &rows[b].edge;
-                let own = own.unwrap_or_else(|| (DVector::zeros(0), DVector::zeros(0)));
-                let (u, l) = match order.up[b] {
-                    Some((p, _)) => {
-                        // The inner neighbour's change of its coupled
-                        // quantities.
-                        let q = DVector::from_vec(carrier.receive(p, b, Kind::Change, m));
-                        match &pivots[b] {
-                            Some(pivot) => pivot.substitute(own, edge.clone(), &q),
-                            None => own,
-                        }
+        // Inner neighbours before outer ones.
+        let done = order.sweep(Toward::Leaves, self.sweep_threads(), hosts, |b| {
+            let edge = &rows[b].edge;
+            let own = lock(&forward[b])
+                .take()
+                .unwrap_or_else(|| (DVector::zeros(0), DVector::zeros(0)));
+            let (u, l) = match order.up[b] {
+                Some((p, _)) => {
+                    // The inner neighbour's change of its coupled
+                    // quantities.
+                    let q = DVector::from_vec(carrier.receive(p, b, Kind::Change, m));
+                    match &pivots[b] {
+                        Some(pivot) => pivot.substitute(own, edge.clone(), &q),
+                        None => own,
                     }
-                    None => own,
-                };
-                changes(b, &u);
-                let lambda = l.rows(edge.start, edge.len()).into_owned();
-                let x = finish(b, &u);
-                done.push((b, u, lambda, x));
-            }
-            done
+                }
+                None => own,
+            };
+            changes(b, &u);
+            let lambda = l.rows(edge.start, edge.len()).into_owned();
+            let x = finish(b, &u);
+            (u, lambda, x)
         });
         let mut swept = Swept {
             du: vec![DVector::zeros(0); n],
             edges: vec![DVector::zeros(0); self.topology.edges().len()],
         };
         let mut finished: Vec<Option<X>> = (0..n).map(|_| None).collect();
-        if let Some(root_u) = root_u {
-            finished[root] = Some(finish(root, &root_u));
-            swept.du[root] = root_u;
-        }
-        for (b, u, lambda, x) in branches.into_iter().flatten() {
+        for (b, found) in done.into_iter().enumerate() {
+            let Some((u, lambda, x)) = found else {
+                continue;
+            };
             if let Some((_, e)) = order.up[b] {
                 swept.edges[e] = lambda;
             }
