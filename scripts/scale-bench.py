@@ -10,14 +10,20 @@ flow its limit (5 kg/s a building), the flow rate limit scaled alike, all
 buildings starting at 16 C, the ambient at -5 C. Step 0 (the cold start)
 is reported apart from the median and maximum of the others.
 
+The generated streets (`dhn network generate --consumers N --seed 1`)
+run under `scripts/street-scenarios.py`'s scarcity day instead, as
+`scenarios/scale/street-N-*-10h.json` do.
+
     scripts/scale-bench.py [--steps 8] [--only line-1000] [--controller dmpc|cmpc] [--threads 2]
 
-Networks: line-200, line-1000, tree-341 (depth 5, branching 4) and
-tree-1023 (depth 10, branching 2).
+Networks: line-200, line-1000, tree-341 (depth 5, branching 4),
+tree-1023 (depth 10, branching 2) and the streets street-100, street-300
+and street-1000.
 """
 
 import argparse
 import csv
+import importlib.util
 import json
 import re
 import statistics
@@ -36,12 +42,28 @@ NETWORKS = {
     "tree-341": ["tree", "--depth", "5", "--branching", "4"],
     "tree-1023": ["tree", "--depth", "10", "--branching", "2"],
 }
+STREETS = {"street-100": 100, "street-300": 300, "street-1000": 1000}
 PEAK = re.compile(r"Maximum resident set size \(kbytes\): (\d+)")
+
+
+def street_scenarios():
+    """scripts/street-scenarios.py as a module (its name is not an identifier)."""
+    spec = importlib.util.spec_from_file_location("streets", ROOT / "scripts" / "street-scenarios.py")
+    module = importlib.util.module_from_spec(spec)
+    spec.loader.exec_module(module)
+    return module
 
 
 def scenario(folder, name, steps, controller):
     """The network generated into `folder` and its scenario: (path, buildings)."""
     network = Path(folder) / f"{name}.json"
+    path = Path(folder) / f"{name}-{controller}.json"
+    if name in STREETS:
+        streets = street_scenarios()
+        names = streets.network(str(DHN), STREETS[name], network)
+        s = streets.scenario(controller, STREETS[name], network, names, steps * 900)
+        path.write_text(json.dumps(s))
+        return path, len(names)
     subprocess.run(
         [str(DHN), "network", *NETWORKS[name], "--template", str(TEMPLATE), "--out", str(network)],
         check=True,
@@ -59,7 +81,6 @@ def scenario(folder, name, steps, controller):
     limits["flow_kg_s"] = limits.get("flow_kg_s", 66.66666666666667) * buildings / base_buildings
     s["controller"]["kind"] = controller
     s["output"] = {"plots": False}
-    path = Path(folder) / f"{name}-{controller}.json"
     path.write_text(json.dumps(s))
     return path, buildings
 
@@ -97,11 +118,11 @@ def span(values):
 def main():
     parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     parser.add_argument("--steps", type=int, default=8)
-    parser.add_argument("--only", choices=sorted(NETWORKS))
+    parser.add_argument("--only", choices=sorted([*NETWORKS, *STREETS]))
     parser.add_argument("--controller", choices=["dmpc", "cmpc"], default="dmpc")
     parser.add_argument("--threads", type=int, default=2)
     args = parser.parse_args()
-    names = [args.only] if args.only else list(NETWORKS)
+    names = [args.only] if args.only else [*NETWORKS, *STREETS]
     print(f"| network | buildings | {args.controller} step 0 s | median s | max s (steps ≥ 1) "
           "| rounds / step | Newton systems / step | peak MB |")
     print("|---|---|---|---|---|---|---|---|")

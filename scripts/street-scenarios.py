@@ -29,39 +29,50 @@ def tuning(kind, n):
     return {}
 
 
+def network(dhn, n, out, cwd=REPO):
+    """Generates the street of n consumers into `out`; its buildings' names."""
+    subprocess.run(
+        [dhn, "network", "generate", "--consumers", str(n), "--seed", "1",
+         "--substation", "building", "--template", str(REPO / "scenarios/networks/paper-3.json"),
+         "--out", str(out)],
+        check=True, cwd=cwd, capture_output=True)
+    nodes = json.loads(Path(out).read_text())["nodes"]
+    return [x["name"] for x in nodes
+            if any(s["kind"] == "building" for s in x.get("substations", []))]
+
+
+def scenario(kind, n, network_path, buildings, duration_s=36000):
+    """The scarcity day on the street of n consumers at `network_path`."""
+    return {
+        "network": str(network_path),
+        "duration_s": duration_s,
+        "sample_time_s": 900,
+        "initial": {
+            "pipes_c": 50,
+            "return_c": 30,
+            "buildings_c": {b: 15 + i % 3 for i, b in enumerate(buildings)},
+        },
+        "producer": {"mode": "demand", "initial_supply_temp_c": 50,
+                     "initial_flow_kg_s": 0},
+        "ambient_c": {"kind": "constant", "value": -5},
+        "setpoint_c": {"kind": "constant", "value": 18},
+        "controller": {"kind": kind, **tuning(kind, n)},
+        "output": {"plots": False},
+    }
+
+
 def main():
     args = sys.argv[1:]
     dhn = args.pop(0) if args and not args[0].isdigit() else str(REPO / "target/release/dhn")
     sizes = [int(a) for a in args] or [100, 300]
     for n in sizes:
         net = REPO / f"scenarios/networks/street-{n}.json"
-        subprocess.run(
-            [dhn, "network", "generate", "--consumers", str(n), "--seed", "1",
-             "--substation", "building", "--template", "scenarios/networks/paper-3.json",
-             "--out", str(net)],
-            check=True, cwd=REPO)
-        nodes = json.loads(net.read_text())["nodes"]
-        buildings = [x["name"] for x in nodes
-                     if any(s["kind"] == "building" for s in x.get("substations", []))]
+        buildings = network(dhn, n, net)
+        print(f"wrote {net.relative_to(REPO)}")
         for kind in ("dmpc", "cmpc"):
-            scenario = {
-                "network": f"../networks/street-{n}.json",
-                "duration_s": 36000,
-                "sample_time_s": 900,
-                "initial": {
-                    "pipes_c": 50,
-                    "return_c": 30,
-                    "buildings_c": {b: 15 + i % 3 for i, b in enumerate(buildings)},
-                },
-                "producer": {"mode": "demand", "initial_supply_temp_c": 50,
-                             "initial_flow_kg_s": 0},
-                "ambient_c": {"kind": "constant", "value": -5},
-                "setpoint_c": {"kind": "constant", "value": 18},
-                "controller": {"kind": kind, **tuning(kind, n)},
-                "output": {"plots": False},
-            }
+            s = scenario(kind, n, f"../networks/street-{n}.json", buildings)
             out = REPO / f"scenarios/scale/street-{n}-{kind}-10h.json"
-            out.write_text(json.dumps(scenario, indent=2) + "\n")
+            out.write_text(json.dumps(s, indent=2) + "\n")
             print(f"wrote {out.relative_to(REPO)}")
 
 
