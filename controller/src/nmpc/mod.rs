@@ -3,6 +3,7 @@
 //! layout (on Clarabel, or a dense interior point for the condensed one).
 
 mod blocks;
+mod cholesky;
 mod interior;
 mod linearization;
 mod problem;
@@ -12,6 +13,7 @@ mod sqp;
 mod structured;
 
 pub(crate) use blocks::{reduce_single, reduce_wide};
+pub(crate) use cholesky::BLOCKED_FROM;
 /// The structure of a split node's reduced Hessian (`qp::low_rank`).
 pub(crate) mod qp_structure {
     pub(crate) use super::qp::low_rank::{is_wide, LowRank, SPARSE_ROW};

@@ -310,7 +310,7 @@ impl Structured {
         }
         let factors = dense
             .into_iter()
-            .map(|m| m.cholesky())
+            .map(crate::nmpc::cholesky::cholesky)
             .collect::<Option<Vec<_>>>()
             .ok_or(Unfactored::CannotTell)?;
         let mut factor = StructuredFactor {

@@ -7,6 +7,7 @@
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
+use crate::nmpc::cholesky::cholesky;
 use crate::nmpc::structured::{negative_count, Structured, StructuredFactor, Unfactored};
 
 /// Q's factorization: dense, or by its structure (a split node of many
@@ -52,8 +53,7 @@ impl SchurFactor {
     /// too near zero to count.
     fn new(minus_s: DMatrix<f64>, q_negatives: usize) -> Result<SchurFactor, Unfactored> {
         if q_negatives == 0 {
-            return minus_s
-                .cholesky()
+            return cholesky(minus_s)
                 .map(SchurFactor::Definite)
                 .ok_or(Unfactored::NotConvex);
         }
@@ -233,7 +233,7 @@ impl Pivot {
         for _ in 0..4 {
             // (Eᵀ D E ρ) ρ: ρ² alone overflows when the pivot has no rows.
             let q = a + ete * (2.0 * rho) - (etde * rho) * rho;
-            if let Some(chol) = q.cholesky() {
+            if let Some(chol) = cholesky(q) {
                 q_factor = Some(chol);
                 break;
             }

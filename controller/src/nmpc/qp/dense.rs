@@ -23,6 +23,7 @@
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
 use super::{ClarabelSolution, QpError};
+use crate::nmpc::cholesky::cholesky;
 use crate::nmpc::SparseRows;
 
 /// The most iterations before giving the QP to Clarabel.
@@ -72,7 +73,7 @@ impl Hessian for DMatrix<f64> {
     fn normal(&self, g: &SparseRows, w: &DVector<f64>) -> Result<Box<dyn Factored + '_>, QpError> {
         let mut h = self.clone();
         g.add_weighted_gram(&mut h, w);
-        Ok(Box::new(h.cholesky().ok_or(QpError::Numerical)?))
+        Ok(Box::new(cholesky(h).ok_or(QpError::Numerical)?))
     }
 }
 
@@ -112,7 +113,7 @@ impl DenseQp<'_> {
             for i in 0..s.nrows() {
                 s[(i, i)] += 1e-13 * (1.0 + scale);
             }
-            Some((hat, s.cholesky().ok_or(QpError::Numerical)?))
+            Some((hat, cholesky(s).ok_or(QpError::Numerical)?))
         } else {
             None
         };

@@ -280,7 +280,7 @@ pub(crate) fn raise_eigenvalues(h: &mut nalgebra::DMatrix<f64>) {
         .fold(0.0f64, f64::max);
     let margin = 1e-8 * (1.0 + row_sum);
     let shifted = &*h - nalgebra::DMatrix::identity(k, k) * margin;
-    if row_sum.is_finite() && shifted.cholesky().is_some() {
+    if row_sum.is_finite() && crate::nmpc::cholesky::cholesky(shifted).is_some() {
         return;
     }
     let eigen = nalgebra::SymmetricEigen::new(h.clone());

@@ -111,7 +111,7 @@ fn convexify(h: &mut DMatrix<f64>) {
         .map(|i| h.row(i).iter().map(|v| v.abs()).sum::<f64>())
         .fold(0.0f64, f64::max);
     let test = h.clone() - DMatrix::identity(n, n) * (1e-8 * (1.0 + norm));
-    if test.cholesky().is_none() {
+    if crate::nmpc::cholesky::cholesky(test).is_none() {
         raise_eigenvalues(h);
     }
 }

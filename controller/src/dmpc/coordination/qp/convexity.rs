@@ -2,7 +2,7 @@
 
 use nalgebra::DMatrix;
 
-use crate::nmpc::{Pivot, PivotRows};
+use crate::nmpc::{Pivot, PivotRows, BLOCKED_FROM};
 
 /// A negative eigenvalue λ of a building's W whose pivot must be made
 /// convex becomes this × |λ| ([`Convexity`]): positive, so the pivot is
@@ -83,9 +83,24 @@ impl Convexity {
 /// C with W + C = V Λ' Vᵀ for W = V Λ Vᵀ, every negative eigenvalue λ
 /// replaced by [`CURVATURE_KEPT`] |λ| (zero if W has no negative
 /// eigenvalue).
+///
+/// A W of [`BLOCKED_FROM`] inputs or more (a star's center: 1200 of them
+/// at 100 leaves) sums the negative eigenvalues' terms as one product
+/// V₋ S V₋ᵀ; a smaller one eigenvalue by eigenvalue, the order the
+/// shipped results were computed in.
 fn curvature_correction(w: &DMatrix<f64>) -> DMatrix<f64> {
-    let k = w.nrows();
     let eigen = nalgebra::SymmetricEigen::new((w + w.transpose()) * 0.5);
+    if w.nrows() >= BLOCKED_FROM {
+        correction_by_product(&eigen)
+    } else {
+        correction_by_terms(&eigen)
+    }
+}
+
+/// −(1 + [`CURVATURE_KEPT`]) Σ λ v vᵀ over the negative eigenvalues, term
+/// by term.
+fn correction_by_terms(eigen: &nalgebra::SymmetricEigen<f64, nalgebra::Dyn>) -> DMatrix<f64> {
+    let k = eigen.eigenvalues.len();
     let mut c = DMatrix::zeros(k, k);
     for (i, value) in eigen.eigenvalues.iter().enumerate() {
         if *value < 0.0 {
@@ -94,6 +109,20 @@ fn curvature_correction(w: &DMatrix<f64>) -> DMatrix<f64> {
         }
     }
     c
+}
+
+/// The same sum as one product V₋ S V₋ᵀ.
+fn correction_by_product(eigen: &nalgebra::SymmetricEigen<f64, nalgebra::Dyn>) -> DMatrix<f64> {
+    let k = eigen.eigenvalues.len();
+    let negative: Vec<usize> = (0..k).filter(|&i| eigen.eigenvalues[i] < 0.0).collect();
+    let v = eigen.eigenvectors.select_columns(&negative);
+    let mut scaled = v.clone();
+    for (column, &i) in negative.iter().enumerate() {
+        scaled
+            .column_mut(column)
+            .scale_mut(-(1.0 + CURVATURE_KEPT) * eigen.eigenvalues[i]);
+    }
+    scaled * v.transpose()
 }
 
 impl NodeConvexity {
@@ -144,5 +173,25 @@ impl NodeConvexity {
             };
         }
         pivot
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn the_correction_as_one_product_is_the_sum_of_its_terms() {
+        let k = 300;
+        let g = DMatrix::from_fn(k, k, |i, j| ((i * 11 + j * 5) % 23) as f64 / 23.0 - 0.5);
+        let w = &g + g.transpose();
+        let eigen = nalgebra::SymmetricEigen::new(w.clone());
+        assert!(eigen.eigenvalues.iter().filter(|v| **v < 0.0).count() > 10);
+        let (terms, product) = (correction_by_terms(&eigen), correction_by_product(&eigen));
+        let err = (&terms - &product).amax() / terms.amax();
+        assert!(err < 1e-12, "the two sums differ by {err:e}");
+        // W + C has no negative eigenvalue left.
+        let corrected = nalgebra::SymmetricEigen::new(&w + &product);
+        assert!(corrected.eigenvalues.min() > -1e-9 * w.amax());
     }
 }

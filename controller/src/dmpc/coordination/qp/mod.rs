@@ -548,9 +548,23 @@ impl CoupledQp<'_> {
                 .flatten()
                 .or_else(|| {
                     let mut a = self.block(b, rows, ratios);
+                    // A wide node's neighbours reach few of its columns
+                    // each (a star's center: about 20 of 1200): their
+                    // updates go on those, as in its structured pivot,
+                    // instead of n² each.
+                    let wide = self.sens[b].structure.is_some();
                     for (e, block) in &outer {
                         let (_, f) = self.coefficient(b, *e);
-                        a -= f.transpose() * block * f;
+                        if wide {
+                            for ((i, j), v) in update_entries(f, block).1 {
+                                a[(i, j)] += v;
+                                if i != j {
+                                    a[(j, i)] += v;
+                                }
+                            }
+                        } else {
+                            a -= f.transpose() * block * f;
+                        }
                     }
                     let a = (&a + a.transpose()) * 0.5;
                     conv.pivot(a, &self.sens[b].w, &rows.rows)
