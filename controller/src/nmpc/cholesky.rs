@@ -64,6 +64,7 @@ pub(crate) fn cholesky(m: DMatrix<f64>) -> Option<Cholesky<f64, Dyn>> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use nalgebra::DVector;
 
     /// A symmetric positive definite matrix of size n with entries of
     /// mixed magnitude.
@@ -116,6 +117,4 @@ mod tests {
         let got = cholesky(m).expect("positive definite");
         assert_eq!(want.l_dirty(), got.l_dirty());
     }
-
-    use nalgebra::DVector;
 }

@@ -97,6 +97,17 @@ pub(crate) fn update_entries(f: &DMatrix<f64>, y: &DMatrix<f64>) -> (Vec<usize>,
     (columns, entries)
 }
 
+/// Adds `entries` (each (i, j) once, i ≤ j) to the symmetric dense `s`,
+/// on both sides of the diagonal.
+pub(crate) fn add_symmetric(s: &mut DMatrix<f64>, entries: &[((usize, usize), f64)]) {
+    for &((i, j), v) in entries {
+        s[(i, j)] += v;
+        if i != j {
+            s[(j, i)] += v;
+        }
+    }
+}
+
 /// The columns a neighbour's rows F reach (its update Fᵀ Y F touches
 /// them): those with an entry above [`ROUND_OFF`] of its row's largest.
 /// The rest are the round-off of the states' sensitivities (1e-32 of a
@@ -207,12 +218,7 @@ impl Structured {
     /// path of a structure that does not pay).
     pub fn to_dense(&self) -> DMatrix<f64> {
         let mut s = &self.u * &self.c * self.u.transpose();
-        for &((i, j), v) in &self.entries {
-            s[(i, j)] += v;
-            if i != j {
-                s[(j, i)] += v;
-            }
-        }
+        add_symmetric(&mut s, &self.entries);
         s
     }
 

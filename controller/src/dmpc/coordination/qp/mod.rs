@@ -43,7 +43,7 @@ use interior::{boundary, refused_for, Direction, Interior, FAR_OPS};
 
 use crate::dmpc::carrier::{Carrier, Kind, Reduce};
 use crate::dmpc::subproblem::{Coupling, Sensitivity};
-use crate::nmpc::qp_structure::{update_entries, Entries, SPARSE_ROW};
+use crate::nmpc::qp_structure::{add_symmetric, update_entries, Entries, SPARSE_ROW};
 use crate::nmpc::{Pivot, PivotRows, SparseRows};
 use models::Topology;
 
@@ -556,12 +556,7 @@ impl CoupledQp<'_> {
                     for (e, block) in &outer {
                         let (_, f) = self.coefficient(b, *e);
                         if wide {
-                            for ((i, j), v) in update_entries(f, block).1 {
-                                a[(i, j)] += v;
-                                if i != j {
-                                    a[(j, i)] += v;
-                                }
-                            }
+                            add_symmetric(&mut a, &update_entries(f, block).1);
                         } else {
                             a -= f.transpose() * block * f;
                         }
