@@ -29,13 +29,13 @@ def tuning(kind, n):
     return {}
 
 
-def network(dhn, n, out, cwd=REPO):
+def network(dhn, n, out):
     """Generates the street of n consumers into `out`; its buildings' names."""
     subprocess.run(
         [dhn, "network", "generate", "--consumers", str(n), "--seed", "1",
          "--substation", "building", "--template", str(REPO / "scenarios/networks/paper-3.json"),
          "--out", str(out)],
-        check=True, cwd=cwd, capture_output=True)
+        check=True, cwd=REPO, capture_output=True)
     nodes = json.loads(Path(out).read_text())["nodes"]
     return [x["name"] for x in nodes
             if any(s["kind"] == "building" for s in x.get("substations", []))]

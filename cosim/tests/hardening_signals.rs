@@ -157,7 +157,7 @@ fn a_run_whose_out_was_deleted_under_it_says_so_at_the_end() {
 }
 
 /// Item 11: an interrupt takes effect inside a controller's step. A star
-/// of 100 leaves under DMPC takes about 9 s for its first decision; a SIGTERM
+/// of 100 leaves under DMPC takes 9–12 s for its first decision; a SIGTERM
 /// sent a second into it stops the solves there:
 /// the run ends interrupted with no step taken (before, the step ran to
 /// its end first).
