@@ -130,6 +130,18 @@ pub(crate) fn check_network_controller(
 /// Every user's flow in SPEC §3.3's t = 0 guess [kg/s].
 pub(crate) const COLD_START_USER_FLOW_KG_S: f64 = 1.0;
 
+/// The part of a following pump's capacity that a t = 0 guess shares
+/// among the buildings (after its draws), so that the first node's inflow
+/// starts inside its bound rather than on it. With SPEC §3.3's 1 kg/s per
+/// user on a scarce network (1000 kg/s against the producer's 427 on the
+/// street of 1000, 16 against 7.4 on DESTEST-16) that inflow was clamped to
+/// its bound, its balance broken, and the street of 1000's first step took
+/// 10 rounds and 32 s; with 90 % of the capacity shared, 5 rounds and 9.6
+/// s. Half of it gave 5 rounds and 10.6 s there, but more rounds on the
+/// DESTEST days (5.58 and 5.32 a step against 5.22 and 4.70) and a worst
+/// discomfort of 18.8 K h on `street-100` (CMPC 15.95: out of its 5 %).
+pub(crate) const COLD_START_CAPACITY_SHARE: f64 = 0.9;
+
 /// The t = 0 guesses of every node (SPEC §3.3): every user
 /// `user_flow_kg_s` (SPEC: [`COLD_START_USER_FLOW_KG_S`]; a node's inflow is that times the
 /// buildings of its subtree, plus what its draws draw first), no bypass
@@ -396,6 +408,24 @@ impl Dmpc {
         Ok(host.extra_round(&snapshot.locals, &InProcess::new()))
     }
 
+    /// The producer flow a t = 0 guess shares among the `buildings`
+    /// [kg/s]: the flow applied before t = 0, or where the pump follows the
+    /// network (`demand` mode, which applies none before t = 0) SPEC §3.3's
+    /// 1 kg/s per building where the producer supplies it, otherwise
+    /// [`COLD_START_CAPACITY_SHARE`] of its capacity less what the draws
+    /// take at the first step.
+    fn flow_to_share_kg_s(&self, locals: &[LocalData], buildings: usize) -> f64 {
+        if !self.network.pump_follows() {
+            return self.producer_applied.1;
+        }
+        let drawn: f64 = locals
+            .iter()
+            .filter_map(|l| l.draw.as_ref().map(|d| d.flow_kg_s[0]))
+            .sum();
+        let available = COLD_START_CAPACITY_SHARE * self.network.producer.max_flow_kg_s - drawn;
+        available.min(COLD_START_USER_FLOW_KG_S * buildings as f64)
+    }
+
     /// Every building's input for the measurement `m`: its own
     /// temperatures, the producer's applied set-points for the root, and
     /// for a building in `cold` its t = 0 guess; `fresh` buildings' edges
@@ -438,7 +468,7 @@ impl Dmpc {
                 .map(|&b| self.network.nodes[b].max_user_flow_kg_s(&self.network.water))
                 .fold(f64::INFINITY, f64::min);
             let user_flow = self.coordinator.cold_start_user_flow_kg_s(
-                self.producer_applied.1,
+                self.flow_to_share_kg_s(&locals, buildings.len()),
                 buildings.len(),
                 max_user,
             );

@@ -567,19 +567,20 @@ impl Coordinator for Aladin {
         }
     }
 
-    /// The applied producer flow shared equally, at most every user's
-    /// ṁ_U^max: the root's first move then meets its rate limit where the
-    /// users can take the flow. With SPEC §3.3's 1 kg/s per user the first
-    /// step of `line-100` started 400 kg/s below the producer's 500 kg/s
-    /// (its limit: 66.7 kg/s per step) and hit the round limit.
+    /// The producer flow shared equally (the applied one, or a following
+    /// pump's capacity: [`crate::dmpc::COLD_START_CAPACITY_SHARE`]), at
+    /// most every user's ṁ_U^max: the root's first move then meets its
+    /// rate limit where the users can take the flow. With SPEC §3.3's 1
+    /// kg/s per user the first step of `line-100` started 400 kg/s below
+    /// the producer's 500 kg/s (its limit: 66.7 kg/s per step) and hit the
+    /// round limit.
     fn cold_start_user_flow_kg_s(
         &self,
         producer_applied_kg_s: f64,
         buildings: usize,
         max_user_flow_kg_s: f64,
     ) -> f64 {
-        // A network has at most a few hundred buildings: the conversion is
-        // exact.
+        // A count of buildings converts to an f64 exactly.
         let share = (producer_applied_kg_s / buildings.max(1) as f64).min(max_user_flow_kg_s);
         if share > 0.0 && share.is_finite() {
             share
