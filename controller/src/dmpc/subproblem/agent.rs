@@ -146,7 +146,17 @@ impl Agent {
     /// ALADIN's local step (SPEC §6.3): minimizes the building's cost plus
     /// the multipliers' terms λᵀ(±copies) of its edges and the proximal term
     /// ½ Σ ρ_j (u_j − z_j)² on its inputs (ρ of the input's class) around
-    /// its center z, from its latest plan. A failed solve keeps the plan.
+    /// its center z, from that center (its plan in a step's first round,
+    /// y + Δy after a coupled step). A failed solve keeps the plan.
+    ///
+    /// From the latest plan y instead (as before), each local SQP walked
+    /// the coupled step's way again: the street of 1000 took 14 221 SQP
+    /// iterations a later step against 11 278 from the center (its step
+    /// 4.5 against 4.0 s), `destest/mixed-24h` 16.3 against 10.8 s of
+    /// controller time (97.8 % of the steps within 1 % of CMPC against
+    /// 100 %), `street-300` 42.8 against 36.4 s (the coupled QP's cap then
+    /// at 30 Newton systems; see [`crate::dmpc`]'s `MAX_SWEEPS` for why it
+    /// is 60).
     pub(crate) fn local_step(
         &mut self,
         local: &LocalData,
@@ -167,7 +177,7 @@ impl Agent {
         for (i, class) in self.input_classes(&h) {
             add_quadratic(&mut h, i, 0.5 * proximal.of(class), self.center[i]);
         }
-        let result = self.sqp.solve(&h, &model, &self.plan, settings);
+        let result = self.sqp.solve(&h, &model, &self.center, settings);
         if result.is_usable() {
             self.plan = result.z;
             self.multipliers = result.multipliers;

@@ -5,7 +5,8 @@
 //! 1. **Local steps**, in parallel: every building i solves its own NLP
 //!    with the edges' multipliers λ as linear terms on its copies and a
 //!    proximal term ½ Σ ρ_j (u_j − z_j)² on its inputs around its center
-//!    z_i: its solution y_i and the multipliers of its dynamics.
+//!    z_i, starting from z_i: its solution y_i and the multipliers of its
+//!    dynamics.
 //! 2. **Stopping rule** on measured residuals: the local solutions' coupling
 //!    mismatch r = x_u − x_d per class (temperatures, flows) below √p ε (p
 //!    coupled entries), their dual residual ρ ‖y − z‖ over all inputs below

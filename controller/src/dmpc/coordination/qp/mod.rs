@@ -62,9 +62,15 @@ use models::Topology;
 /// 13252 / 8046 / 8720 / 7971, `dmpc-24h` 21837 / 17208 / 16536 / 15470,
 /// `dmpc-10h` 8679 / 5933 / 5800 / 5088, and fewer or as many on the three
 /// others, with as many rounds at most in a step (`tree-40` 13–18 at 100,
-/// 14–16 at 30). With the oracle, a cap of 30 keeps every criterion of
-/// SPEC §6.3 (README).
-pub(super) const MAX_SWEEPS: usize = 30;
+/// 14–16 at 30). Measured again since (2026-12-25, the local steps started
+/// from the center): `tree-40`'s scarcity step (2.75 h), every QP of it at
+/// a cap of 30, reached the limit of 30 rounds at two of those three
+/// tolerances (30 / 23 / 30 rounds, and so with the local steps started
+/// from their plans), against 16 / 22 / 25 at a cap of 60; the street of
+/// 1000's later steps took 3.6–3.9 s against 3.9–4.3 s, its QPs the same
+/// 13 systems. With the oracle, a cap of 60 keeps every criterion of SPEC
+/// §6.3 (README) and of issue 28.
+pub(super) const MAX_SWEEPS: usize = 60;
 
 /// The most buildings whose correction one Newton system forces.
 const MAX_FORCED_PER_SYSTEM: usize = 3;
