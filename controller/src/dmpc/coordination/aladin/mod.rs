@@ -569,7 +569,7 @@ impl Coordinator for Aladin {
     }
 
     /// The producer flow shared equally (the applied one, or a following
-    /// pump's capacity: [`crate::dmpc::COLD_START_CAPACITY_SHARE`]), at
+    /// pump's capacity: `dmpc::COLD_START_CAPACITY_SHARE`), at
     /// most every user's ṁ_U^max: the root's first move then meets its
     /// rate limit where the users can take the flow. With SPEC §3.3's 1
     /// kg/s per user the first step of `line-100` started 400 kg/s below
