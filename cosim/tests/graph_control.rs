@@ -58,8 +58,9 @@ fn run_pair(dmpc: &str, cmpc: &str, steps: usize) -> ((f64, f64, f64), f64) {
 /// every round); each step after one that failed starts cold, and once the
 /// valves open the rounds converge again. Measured: 100 % of the steps
 /// within 1 % (5 steps unconverged, 17:45–18:45), 5.1 rounds, a worst
-/// discomfort of 16.25 K h against CMPC's 16.2; warm-started from the failed steps instead, the coordination
-/// failed until midnight (36.4 K h). CMPC's own second starts (the t = 0
+/// discomfort of 16.25 K h against CMPC's 16.2; warm-started from the
+/// failed steps instead, the coordination failed until midnight (36.4 K
+/// h). CMPC's own second starts (the t = 0
 /// guess, then every valve closed) keep its worst discomfort at 16.2 K h
 /// (21.1 with the t = 0 guess alone, 34.9 without).
 #[test]

@@ -355,9 +355,9 @@ pub trait Coordinator: std::fmt::Debug + Send {
 
     /// Every user's flow in the t = 0 guess [kg/s], given the producer flow
     /// to share (the one applied before t = 0, or what a following pump
-    /// can give: `Dmpc::flow_to_share_kg_s`), the number of buildings and the smallest
-    /// ṁ_U^max among them: SPEC §3.3's 1 kg/s unless the method says
-    /// otherwise.
+    /// can give: `Dmpc::flow_to_share_kg_s`), the number of buildings and
+    /// the smallest ṁ_U^max among them: SPEC §3.3's 1 kg/s unless the
+    /// method says otherwise.
     fn cold_start_user_flow_kg_s(
         &self,
         _producer_applied_kg_s: f64,

@@ -155,8 +155,8 @@ impl Agent {
     /// 4.5 against 4.0 s), `destest/mixed-24h` 16.3 against 10.8 s of
     /// controller time (97.8 % of the steps within 1 % of CMPC against
     /// 100 %), `street-300` 42.8 against 36.4 s (the coupled QP's cap then
-    /// at 30 Newton systems; see [`crate::dmpc`]'s `MAX_SWEEPS` for why it
-    /// is 60).
+    /// at 30 Newton systems; `coordination::qp::MAX_SWEEPS` says why it is
+    /// 60).
     pub(crate) fn local_step(
         &mut self,
         local: &LocalData,
