@@ -763,7 +763,26 @@ fn import_network(shape: NetworkShape) -> anyhow::Result<()> {
 #[global_allocator]
 static ALLOCATOR: mimalloc::MiMalloc = mimalloc::MiMalloc;
 
+/// mimalloc's `mi_option_purge_delay` (15 in the `mimalloc.h` of its v2
+/// and v3; libmimalloc-sys does not name it).
+const MI_OPTION_PURGE_DELAY: libmimalloc_sys::mi_option_t = 15;
+
+/// mimalloc keeps the memory it frees instead of giving it back to the
+/// system 10 ms later (its default purge delay): the coupled QP's Newton
+/// systems free and allocate their buildings' matrices by the thousand,
+/// and every page given back was faulted in again and zeroed by the
+/// kernel. On a street of 1000 (two DMPC steps) 70–80 thousand page
+/// faults became 6500, and the CPU time 23.7 s instead of 25.5–29.3 s;
+/// the peak memory is about the same (388 MB against 374 for four steps).
+/// The results do not depend on it.
+fn keep_freed_memory() {
+    // SAFETY: mi_option_set stores an option's value, which mimalloc reads
+    // when it would purge; -1 is purge_delay's documented "never".
+    unsafe { libmimalloc_sys::mi_option_set(MI_OPTION_PURGE_DELAY, -1) }
+}
+
 fn main() -> ExitCode {
+    keep_freed_memory();
     // Every command: a file-size limit is a failed write, not a silent
     // death (`dhn run` and `dhn simulate` also handle the stopping signals,
     // see `cosim::interrupt`).

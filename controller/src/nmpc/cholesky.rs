@@ -61,6 +61,111 @@ pub(crate) fn cholesky(m: DMatrix<f64>) -> Option<Cholesky<f64, Dyn>> {
     Some(Cholesky::pack_dirty(a))
 }
 
+/// (L Lᵀ)⁻¹ B for many right-hand sides along the rows of B, all its
+/// columns at once: on Bᵀ (n rows of m right-hand sides, row k of B
+/// contiguous), the forward solve L Y = B ([`forward_rows`]) then
+/// `backward(l, n, x, m)`, Lᵀ's (`l`: L column major, its lower triangle
+/// read).
+pub(crate) fn solve_by_rows(
+    chol: &Cholesky<f64, Dyn>,
+    b: DMatrix<f64>,
+    backward: impl Fn(&[f64], usize, &mut [f64], usize),
+) -> DMatrix<f64> {
+    let l = chol.l_dirty();
+    let n = l.nrows();
+    let m = b.ncols();
+    if n == 0 || m == 0 {
+        return b;
+    }
+    let mut bt = b.transpose();
+    let l = l.as_slice();
+    let x = bt.as_mut_slice();
+    forward_rows(l, n, x, m);
+    backward(l, n, x, m);
+    bt.transpose()
+}
+
+/// The forward solve L Y = B on the rows of `x` ([`solve_by_rows`]), in
+/// place. Every entry sees the operations of nalgebra's
+/// `solve_lower_triangular_mut`, column by column (y_i ← y_i + (−y_k) L_ik,
+/// k ascending), in the same order: the same result to the bit.
+fn forward_rows(l: &[f64], n: usize, x: &mut [f64], m: usize) {
+    // Row k of the solution, negated.
+    let mut minus = vec![0.0; m];
+    for k in 0..n {
+        settle(x, m, k, l[k * n + k], &mut minus);
+        for i in k + 1..n {
+            update(&mut x[i * m..(i + 1) * m], l[k * n + i], &minus);
+        }
+    }
+}
+
+/// Row k of `x` (of `m` entries) divided by `diag`, and its negation into
+/// `minus`.
+pub(crate) fn settle(x: &mut [f64], m: usize, k: usize, diag: f64, minus: &mut [f64]) {
+    for (v, out) in x[k * m..(k + 1) * m].iter_mut().zip(minus.iter_mut()) {
+        *v /= diag;
+        *out = -*v;
+    }
+}
+
+/// `row` += `minus` × `coef`, entry by entry.
+pub(crate) fn update(row: &mut [f64], coef: f64, minus: &[f64]) {
+    for (v, r) in row.iter_mut().zip(minus) {
+        *v += r * coef;
+    }
+}
+
+/// (L Lᵀ)⁻¹ B for many right-hand sides, as nalgebra's `Cholesky::solve`
+/// computes it column by column and to the bit, but along the rows of B
+/// ([`solve_by_rows`]): Lᵀ's solve takes every entry's sum in
+/// x_i = (y_i − Σ_k L_ki x_k) / L_ii as nalgebra's `dot` does (eight partial
+/// sums over k = i + 1 + 8j + r, joined as (s₀ + s₄) + (s₁ + s₅) +
+/// (s₂ + s₆) + (s₃ + s₇), then the remaining terms one by one). A
+/// building's local QP solves its normal equations for its equalities'
+/// columns in every interior-point iteration: column by column that was
+/// about a thirteenth of a street of 1000's DMPC step (perf).
+pub(crate) fn solve_matrix(chol: &Cholesky<f64, Dyn>, b: &DMatrix<f64>) -> DMatrix<f64> {
+    solve_by_rows(chol, b.clone(), |l, n, x, m| {
+        let mut partial = vec![0.0; 8 * m];
+        let mut sum = vec![0.0; m];
+        for i in (0..n).rev() {
+            let terms = n - 1 - i;
+            let grouped = terms - terms % 8;
+            partial.fill(0.0);
+            for k in 0..grouped {
+                let r = k % 8;
+                let row = &x[(i + 1 + k) * m..(i + 2 + k) * m];
+                update_by(&mut partial[r * m..(r + 1) * m], l[i * n + i + 1 + k], row);
+            }
+            sum.fill(0.0);
+            for r in 0..4 {
+                let low = &partial[r * m..(r + 1) * m];
+                let high = &partial[(r + 4) * m..(r + 5) * m];
+                for ((s, a), b) in sum.iter_mut().zip(low).zip(high) {
+                    *s += a + b;
+                }
+            }
+            for k in grouped..terms {
+                let row = &x[(i + 1 + k) * m..(i + 2 + k) * m];
+                update_by(&mut sum, l[i * n + i + 1 + k], row);
+            }
+            let diag = l[i * n + i];
+            for (v, s) in x[i * m..(i + 1) * m].iter_mut().zip(&sum) {
+                *v = (*v - s) / diag;
+            }
+        }
+    })
+}
+
+/// `acc` += `coef` × `row`, entry by entry (the product as nalgebra's
+/// `dot` takes it: the matrix's entry first).
+fn update_by(acc: &mut [f64], coef: f64, row: &[f64]) {
+    for (p, v) in acc.iter_mut().zip(row) {
+        *p += coef * v;
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -108,6 +213,28 @@ mod tests {
             assert!(m.clone().cholesky().is_none());
             assert!(cholesky(m).is_none(), "a negative pivot at row {at}");
         }
+    }
+
+    #[test]
+    fn the_row_wise_solve_is_nalgebras_column_by_column_to_the_bit() {
+        // Sizes around the eight partial sums' groups, a building's normal
+        // equations (28) and a junction's (76); right-hand sides of one to
+        // a few dozen columns, some with zero rows.
+        for n in [1, 2, 7, 8, 9, 16, 17, 28, 76] {
+            let chol = spd(n).cholesky().expect("positive definite");
+            for m in [1, 3, 12, 33] {
+                let b = DMatrix::from_fn(n, m, |i, j| {
+                    if (i + 2 * j) % 5 == 0 {
+                        0.0
+                    } else {
+                        ((i * 29 + j * 11) as f64 * 0.37).sin() * 10f64.powi((i % 7) as i32 - 3)
+                    }
+                });
+                assert_eq!(solve_matrix(&chol, &b), chol.solve(&b), "n = {n}, m = {m}");
+            }
+        }
+        let empty = spd(4).cholesky().expect("positive definite");
+        assert_eq!(solve_matrix(&empty, &DMatrix::zeros(4, 0)).shape(), (4, 0));
     }
 
     #[test]

@@ -17,7 +17,9 @@ pub(crate) use cholesky::BLOCKED_FROM;
 /// The structure of a split node's reduced Hessian (`qp::low_rank`).
 pub(crate) mod qp_structure {
     pub(crate) use super::qp::low_rank::{is_wide, LowRank, SPARSE_ROW};
-    pub(crate) use super::structured::{add_symmetric, update_entries, Entries};
+    pub(crate) use super::structured::{
+        add_symmetric, nonzero_columns, subtract_on, update_entries, Entries,
+    };
 }
 pub(crate) use interior::pivot::{Pivot, PivotRows};
 pub use problem::{Block, Discretization, Dynamics, Horizon, LinearRow, Stream};

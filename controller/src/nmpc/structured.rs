@@ -97,6 +97,46 @@ pub(crate) fn update_entries(f: &DMatrix<f64>, y: &DMatrix<f64>) -> (Vec<usize>,
     (columns, entries)
 }
 
+/// nalgebra multiplies dynamic matrices in `matrixmultiply`'s kernels
+/// when the product's rows and columns and its inner dimension all
+/// exceed 5, by its own loop otherwise.
+const KERNEL_FROM: usize = 6;
+
+/// The columns of F that hold a nonzero entry, with as many more (the
+/// first others) as make them [`KERNEL_FROM`] (or all of F's), ascending.
+/// A product with F on them gives each entry of the product with all of F
+/// bit for bit: the other columns add exact zeros only, and the product
+/// takes nalgebra's same path (`matrixmultiply`'s kernel sums every entry
+/// over the inner dimension in order, whatever the outer sizes). A
+/// junction's rows toward a child reach 8–32 of its 40–76 inputs.
+pub(crate) fn nonzero_columns(f: &DMatrix<f64>) -> Vec<usize> {
+    let n = f.ncols();
+    let mut nonzero: Vec<bool> = (0..n)
+        .map(|j| f.column(j).iter().any(|v| *v != 0.0))
+        .collect();
+    let mut count = nonzero.iter().filter(|&&z| z).count();
+    for z in nonzero.iter_mut() {
+        if count >= KERNEL_FROM {
+            break;
+        }
+        if !*z {
+            *z = true;
+            count += 1;
+        }
+    }
+    (0..n).filter(|&j| nonzero[j]).collect()
+}
+
+/// `a` −= `update` on the rows and columns `columns` (update's rows and
+/// columns in that order).
+pub(crate) fn subtract_on(a: &mut DMatrix<f64>, columns: &[usize], update: &DMatrix<f64>) {
+    for (z, &j) in columns.iter().enumerate() {
+        for (x, &i) in columns.iter().enumerate() {
+            a[(i, j)] -= update[(x, z)];
+        }
+    }
+}
+
 /// Adds `entries` (each (i, j) once, i ≤ j) to the symmetric dense `s`,
 /// on both sides of the diagonal.
 pub(crate) fn add_symmetric(s: &mut DMatrix<f64>, entries: &[((usize, usize), f64)]) {
@@ -502,6 +542,39 @@ impl StructuredFactor {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn an_update_on_the_nonzero_columns_is_the_dense_one_to_the_bit() {
+        // F of 16 rows (4 K) or 4 (a horizon of 1) on 20–76 inputs,
+        // reaching 1 to all of them; Y with entries of mixed magnitude.
+        for (m, n) in [(16, 20), (16, 76), (4, 40), (24, 52)] {
+            let y = DMatrix::from_fn(m, m, |i, j| ((i * 13 + j * 7) as f64 * 0.71).sin() * 1e3);
+            for every in [1, 2, 5, 9, n] {
+                let f = DMatrix::from_fn(m, n, |i, j| {
+                    if j % every == 0 && (i + j) % 3 != 1 {
+                        ((i * 5 + j * 3) as f64 * 0.29).cos() * 10f64.powi((j % 5) as i32 - 2)
+                    } else {
+                        0.0
+                    }
+                });
+                let columns = nonzero_columns(&f);
+                assert!(columns.len() >= KERNEL_FROM.min(n));
+                let fc = f.select_columns(&columns);
+                let a = DMatrix::from_fn(n, n, |i, j| ((i + j) as f64 * 0.13).sin());
+                // ALADIN's association, (Fᵀ Y) F, and CMPC's, Fᵀ (Y F).
+                let mut dense = a.clone();
+                dense -= f.transpose() * &y * &f;
+                let mut on = a.clone();
+                subtract_on(&mut on, &columns, &(fc.transpose() * &y * &fc));
+                assert_eq!(on, dense, "(FᵀY)F, {m} × {n}, every {every}");
+                let mut dense = a.clone();
+                dense -= f.transpose() * (&y * &f);
+                let mut on = a.clone();
+                subtract_on(&mut on, &columns, &(fc.transpose() * (&y * &fc)));
+                assert_eq!(on, dense, "Fᵀ(YF), {m} × {n}, every {every}");
+            }
+        }
+    }
 
     /// `children` blocks of 3 indices (one off-diagonal pair each) and
     /// `own` more, a dense low-rank part of `r` columns with an indefinite C.

@@ -7,7 +7,7 @@
 
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
-use crate::nmpc::cholesky::cholesky;
+use crate::nmpc::cholesky::{cholesky, settle, solve_by_rows, update};
 use crate::nmpc::structured::{negative_count, Structured, StructuredFactor, Unfactored};
 
 /// Q's factorization: dense, or by its structure (a split node of many
@@ -124,42 +124,15 @@ pub(crate) struct WrongInertia {
 /// results are the same to the bit); on a pivot's blocks (28 inputs, 24
 /// columns) it takes about 60 % of their time.
 fn cholesky_solve(chol: &Cholesky<f64, Dyn>, b: DMatrix<f64>) -> DMatrix<f64> {
-    let l = chol.l_dirty();
-    let n = l.nrows();
-    let m = b.ncols();
-    if n == 0 || m == 0 {
-        return b;
-    }
-    let mut bt = b.transpose();
-    let l = l.as_slice();
-    let x = bt.as_mut_slice();
-    // Row k of the solution, negated.
-    let mut minus = vec![0.0; m];
-    let settle = |x: &mut [f64], k: usize, minus: &mut [f64]| {
-        let diag = l[k * n + k];
-        for (v, out) in x[k * m..(k + 1) * m].iter_mut().zip(minus.iter_mut()) {
-            *v /= diag;
-            *out = -*v;
+    solve_by_rows(chol, b, |l, n, x, m| {
+        let mut minus = vec![0.0; m];
+        for k in (0..n).rev() {
+            settle(x, m, k, l[k * n + k], &mut minus);
+            for i in 0..k {
+                update(&mut x[i * m..(i + 1) * m], l[i * n + k], &minus);
+            }
         }
-    };
-    let update = |x: &mut [f64], i: usize, coef: f64, minus: &[f64]| {
-        for (v, r) in x[i * m..(i + 1) * m].iter_mut().zip(minus) {
-            *v += r * coef;
-        }
-    };
-    for k in 0..n {
-        settle(x, k, &mut minus);
-        for i in k + 1..n {
-            update(x, i, l[k * n + i], &minus);
-        }
-    }
-    for k in (0..n).rev() {
-        settle(x, k, &mut minus);
-        for i in 0..k {
-            update(x, i, l[i * n + k], &minus);
-        }
-    }
-    bt.transpose()
+    })
 }
 
 /// `m` with its rows scaled by `d`.

@@ -40,7 +40,9 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::pivot::{Pivot, PivotRows, WrongInertia};
-use crate::nmpc::structured::{update_entries, Structured, Unfactored};
+use crate::nmpc::structured::{
+    nonzero_columns, subtract_on, update_entries, Structured, Unfactored,
+};
 
 /// A constraint row in the reduced (input) space: its coefficients on the
 /// inputs of one block, or of two blocks.
@@ -246,8 +248,11 @@ impl BlockMatrix {
     fn subtract_update(&mut self, f: &DMatrix<f64>, y: &DMatrix<f64>) {
         match self {
             BlockMatrix::Dense(a) => {
-                let update = f.transpose() * (y * f);
-                *a -= (&update + update.transpose()) * 0.5;
+                // On F's nonzero columns: bit for bit the dense product.
+                let columns = nonzero_columns(f);
+                let fc = f.select_columns(&columns);
+                let update = fc.transpose() * (y * &fc);
+                subtract_on(a, &columns, &((&update + update.transpose()) * 0.5));
             }
             BlockMatrix::Structured { a, touched } => {
                 let (columns, entries) = update_entries(f, y);

@@ -23,7 +23,7 @@
 use nalgebra::{Cholesky, DMatrix, DVector, Dyn};
 
 use super::{ClarabelSolution, QpError};
-use crate::nmpc::cholesky::cholesky;
+use crate::nmpc::cholesky::{self, cholesky};
 use crate::nmpc::SparseRows;
 
 /// The most iterations before giving the QP to Clarabel.
@@ -83,7 +83,7 @@ impl Factored for Cholesky<f64, Dyn> {
     }
 
     fn solve_matrix(&self, b: &DMatrix<f64>) -> DMatrix<f64> {
-        self.solve(b)
+        cholesky::solve_matrix(self, b)
     }
 }
 

@@ -43,7 +43,9 @@ use interior::{boundary, refused_for, Direction, Interior, FAR_OPS};
 
 use crate::dmpc::carrier::{Carrier, Kind, Reduce};
 use crate::dmpc::subproblem::{Coupling, Sensitivity};
-use crate::nmpc::qp_structure::{add_symmetric, update_entries, Entries, SPARSE_ROW};
+use crate::nmpc::qp_structure::{
+    add_symmetric, nonzero_columns, subtract_on, update_entries, Entries, SPARSE_ROW,
+};
 use crate::nmpc::{Pivot, PivotRows, SparseRows};
 use models::Topology;
 
@@ -564,7 +566,11 @@ impl CoupledQp<'_> {
                         if wide {
                             add_symmetric(&mut a, &update_entries(f, block).1);
                         } else {
-                            a -= f.transpose() * block * f;
+                            // (Fᵀ B) F on F's nonzero columns: bit for
+                            // bit the dense product.
+                            let columns = nonzero_columns(f);
+                            let fc = f.select_columns(&columns);
+                            subtract_on(&mut a, &columns, &(fc.transpose() * block * &fc));
                         }
                     }
                     let a = (&a + a.transpose()) * 0.5;
