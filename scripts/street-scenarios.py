@@ -18,15 +18,17 @@ REPO = Path(__file__).resolve().parent.parent
 
 
 def tuning(kind, n):
-    """CMPC retries a stalled solve from the t = 0 guess; ALADIN on streets
-    of 300 buildings and more takes proximal weights of 1e6 instead of the
-    default 1e5, with which its rounds diverge there (docs/controllers.md)."""
+    """CMPC retries a stalled solve from the t = 0 guess; ALADIN eliminates
+    the consumers' mass balances in its coupled step (`eliminate_balances`,
+    a fifth faster on streets), and on streets of 300 buildings and more
+    takes proximal weights of 1e6 instead of the default 1e5, with which
+    its rounds diverge there (docs/controllers.md)."""
     if kind == "cmpc":
         return {"tuning": {"second_start": True}}
+    coordination = {"kind": "aladin", "eliminate_balances": True}
     if n >= 300:
-        return {"tuning": {"coordination": {"kind": "aladin", "proximal_temp": 1e6,
-                                            "proximal_flow": 1e6}}}
-    return {}
+        coordination.update({"proximal_temp": 1e6, "proximal_flow": 1e6})
+    return {"tuning": {"coordination": coordination}}
 
 
 def network(dhn, n, out):

@@ -33,10 +33,8 @@ mod agent;
 mod coupling;
 mod problem;
 
-#[cfg(test)]
-pub(crate) use agent::Inequality;
 pub use agent::{Agent, AgentSolve};
-pub(crate) use agent::{Sensitivity, Solution};
+pub(crate) use agent::{Inequality, Sensitivity, Solution};
 pub use coupling::{Class, Coupling, Message, Penalties, Side};
 pub(crate) use problem::{BuildingProblem, Known, LocalModel, M_U};
 pub use problem::{ColdStart, Draw, DrawReturn, LocalData, Role};

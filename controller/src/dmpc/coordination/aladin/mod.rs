@@ -508,6 +508,7 @@ impl Coordinator for Aladin {
                 steps,
                 threads,
                 carrier,
+                eliminate_balances: self.settings.eliminate_balances,
             };
             let Some(step) = qp.solve() else {
                 rounds.push(record);

@@ -68,6 +68,18 @@ pub struct AladinSettings {
     /// steps converged); starting cold it converges again once the
     /// valves open (16.24 K h against CMPC's 16.2, 95 %).
     pub restart_after_failure: bool,
+    /// The coupled step eliminates the mass balances of the buildings at
+    /// the ends of branches once per QP (their step on the inputs the
+    /// balances leave free) instead of holding them as rows of every
+    /// Newton system's pivot. The balances then hold exactly, and a
+    /// consumer's pivot has 16 rows on 8 inputs instead of 28 on 20: the
+    /// street of 1000's later steps took 2.96–3.03 s instead of about
+    /// 3.9, `street-300`'s run 30 s of controller time instead of 38, with
+    /// the same rounds and discomfort. Off by default: on `destest/
+    /// mixed-24h` the slightly different steps moved the evening (17:00–
+    /// 19:30) into the round limit, 92 % of the steps within 1 % of CMPC
+    /// instead of 99 %.
+    pub eliminate_balances: bool,
 }
 
 impl Default for AladinSettings {
@@ -86,6 +98,7 @@ impl Default for AladinSettings {
             levenberg_max: 1e9,
             local_max_iterations: 30,
             restart_after_failure: true,
+            eliminate_balances: false,
         }
     }
 }

@@ -53,13 +53,14 @@ impl Convexity {
     }
 
     /// No correction (the C stay computed), except the curvature
-    /// correction of the buildings in `forced` (building b's W: `w(b)`),
+    /// correction of the buildings in `forced` (building b's:
+    /// `correction(b)`, [`curvature_correction`] of its W),
     /// of the buildings `hosted` here.
-    pub(super) fn reset<'w>(
+    pub(super) fn reset(
         &mut self,
         forced: &[bool],
         hosted: impl Fn(usize) -> bool,
-        w: impl Fn(usize) -> &'w DMatrix<f64>,
+        correction: impl Fn(usize) -> DMatrix<f64>,
     ) {
         for (b, c) in self.0.iter_mut().enumerate() {
             if !hosted(b) {
@@ -68,7 +69,7 @@ impl Convexity {
             c.corrected = forced[b];
             c.shift = 0.0;
             if c.corrected && c.correction.is_none() {
-                c.correction = Some(curvature_correction(w(b)));
+                c.correction = Some(correction(b));
             }
         }
     }
@@ -88,7 +89,7 @@ impl Convexity {
 /// at 100 leaves) sums the negative eigenvalues' terms as one product
 /// V₋ S V₋ᵀ; a smaller one eigenvalue by eigenvalue, the order the
 /// shipped results were computed in.
-fn curvature_correction(w: &DMatrix<f64>) -> DMatrix<f64> {
+pub(super) fn curvature_correction(w: &DMatrix<f64>) -> DMatrix<f64> {
     let eigen = nalgebra::SymmetricEigen::new((w + w.transpose()) * 0.5);
     if w.nrows() >= BLOCKED_FROM {
         correction_by_product(&eigen)
@@ -132,14 +133,15 @@ impl NodeConvexity {
         !self.corrected && self.shift == 0.0
     }
 
-    /// The building's pivot for its block `a` (its W `w`, its `rows`),
+    /// The building's pivot for its block `a` (its `rows`; `correction`
+    /// computes its curvature correction, [`curvature_correction`] of its W),
     /// made convex by its own correction: the curvature correction, then a
     /// shift raised tenfold until the pivot has the inertia of a convex
     /// problem. None if 17 trials do not make it so.
     pub(super) fn pivot(
         &mut self,
         a: DMatrix<f64>,
-        w: &DMatrix<f64>,
+        correction: impl Fn() -> DMatrix<f64>,
         rows: &PivotRows,
     ) -> Option<Pivot> {
         let k = a.nrows();
@@ -162,7 +164,7 @@ impl NodeConvexity {
             if !self.corrected {
                 self.corrected = true;
                 if self.correction.is_none() {
-                    self.correction = Some(curvature_correction(w));
+                    self.correction = Some(correction());
                 }
                 continue;
             }

@@ -35,11 +35,13 @@ use nalgebra::{DMatrix, DVector};
 mod convexity;
 mod elimination;
 mod interior;
+mod reduction;
 
-use convexity::{Convexity, NodeConvexity};
+use convexity::{curvature_correction, Convexity, NodeConvexity};
 pub(super) use elimination::Elimination;
 use elimination::{into_inner, lock, Toward};
 use interior::{boundary, refused_for, Direction, Interior, FAR_OPS};
+use reduction::Reduction;
 
 use crate::dmpc::carrier::{Carrier, Kind, Reduce};
 use crate::dmpc::subproblem::{Coupling, Sensitivity};
@@ -119,6 +121,31 @@ pub(super) struct CoupledQp<'a> {
     pub threads: usize,
     /// What carries the sweeps' messages and the interior point's scalars.
     pub carrier: &'a dyn Carrier,
+    /// Whether the buildings at the ends of branches take their step on
+    /// their free inputs ([`Reduction`], ALADIN's `eliminate_balances`).
+    pub eliminate_balances: bool,
+}
+
+/// The QP as its interior point solves it: [`CoupledQp`]'s, with every
+/// reduced building's sensitivities on its free inputs ([`Reduction`]).
+struct Qp<'a> {
+    topology: &'a Topology,
+    elimination: &'a Elimination,
+    sens: Vec<&'a Sensitivity>,
+    /// The sensitivities on every input: the interior point starts from
+    /// their gradients' largest entry (the reduced ones' is smaller, and
+    /// the first QP of the street of 1000 took 46 Newton systems from it
+    /// instead of 31).
+    unreduced: &'a [Sensitivity],
+    /// Every building's reduction, if it has one.
+    reductions: &'a [Option<Reduction>],
+    mismatch: &'a [Coupling],
+    duals: &'a [Coupling],
+    slack_penalty: f64,
+    sigma: f64,
+    steps: usize,
+    threads: usize,
+    carrier: &'a dyn Carrier,
 }
 
 /// The QP's solution.
@@ -201,6 +228,64 @@ fn inequalities(s: &Sensitivity) -> (DMatrix<f64>, DVector<f64>) {
 
 impl CoupledQp<'_> {
     /// Solves the QP; None if a building's pivot cannot be made convex.
+    /// With `eliminate_balances`, a building at the end of a branch (no
+    /// neighbour away from the center, no structure) takes its step on the
+    /// inputs its mass balances leave free ([`Reduction`]): its pivot then
+    /// has its edge's rows only.
+    pub fn solve(&self) -> Option<QpSolution> {
+        let n = self.sens.len();
+        let hosts = |b: usize| self.carrier.hosts(b);
+        let threads = if n < PARALLEL_SWEEP_BUILDINGS {
+            1
+        } else {
+            self.threads
+        };
+        let reductions: Vec<Option<Reduction>> = self
+            .elimination
+            .sweep(Toward::Center, threads, hosts, |b| {
+                let s = &self.sens[b];
+                let leaf = self.eliminate_balances
+                    && self.elimination.down[b].is_empty()
+                    && self.elimination.up[b].is_some();
+                (leaf && s.structure.is_none())
+                    .then(|| Reduction::of(s))
+                    .flatten()
+            })
+            .into_iter()
+            .map(Option::flatten)
+            .collect();
+        let qp = Qp {
+            topology: self.topology,
+            elimination: self.elimination,
+            sens: (0..n)
+                .map(|b| {
+                    reductions[b]
+                        .as_ref()
+                        .map_or(&self.sens[b], Reduction::sensitivity)
+                })
+                .collect(),
+            unreduced: self.sens,
+            reductions: &reductions,
+            mismatch: self.mismatch,
+            duals: self.duals,
+            slack_penalty: self.slack_penalty,
+            sigma: self.sigma,
+            steps: self.steps,
+            threads: self.threads,
+            carrier: self.carrier,
+        };
+        let mut solution = qp.solve()?;
+        for (du, reduction) in solution.du.iter_mut().zip(&reductions) {
+            if let Some(r) = reduction {
+                *du = r.inputs(du);
+            }
+        }
+        Some(solution)
+    }
+}
+
+impl Qp<'_> {
+    /// Solves the QP; None if a building's pivot cannot be made convex.
     /// Every interior-point iteration factorizes its Newton system (one
     /// elimination sweep of the pivots) and solves it twice (each one
     /// elimination sweep of vectors and one substitution sweep): Mehrotra's
@@ -219,7 +304,8 @@ impl CoupledQp<'_> {
     pub fn solve(&self) -> Option<QpSolution> {
         let n = self.sens.len();
         let hosted: Vec<usize> = (0..n).filter(|&b| self.carrier.hosts(b)).collect();
-        let data: Vec<(DMatrix<f64>, DVector<f64>)> = self.sens.iter().map(inequalities).collect();
+        let data: Vec<(DMatrix<f64>, DVector<f64>)> =
+            self.sens.iter().map(|s| inequalities(s)).collect();
         let mut du: Vec<DVector<f64>> = self
             .sens
             .iter()
@@ -235,7 +321,7 @@ impl CoupledQp<'_> {
             &[Reduce::Max(1.0), Reduce::Sum],
             hosted
                 .iter()
-                .map(|&b| (b, vec![self.sens[b].g.amax(), data[b].1.len() as f64]))
+                .map(|&b| (b, vec![self.unreduced[b].g.amax(), data[b].1.len() as f64]))
                 .collect(),
         );
         let gradient = start_values[0];
@@ -276,7 +362,7 @@ impl CoupledQp<'_> {
                 steps,
                 alpha,
             } = loop {
-                convexity.reset(&forced, |b| self.carrier.hosts(b), |b| &self.sens[b].w);
+                convexity.reset(&forced, |b| self.carrier.hosts(b), |b| self.correction(b));
                 let pivots = self.factor(&rows, &ratios, &mut convexity);
                 // Whether every pivot could be made convex joins the
                 // affine direction's step length in one reduction: a
@@ -452,6 +538,16 @@ impl CoupledQp<'_> {
         )
     }
 
+    /// Building b's curvature correction: its W's ([`curvature_correction`]),
+    /// or for a reduced building its full W's on its free inputs, Zᵀ C Z
+    /// (the correction its pivot took with its mass balances as rows).
+    fn correction(&self, b: usize) -> DMatrix<f64> {
+        match &self.reductions[b] {
+            Some(r) => r.on_free_inputs(&curvature_correction(&self.unreduced[b].w)),
+            None => curvature_correction(&self.sens[b].w),
+        }
+    }
+
     /// Threads for the branches of a sweep: one below
     /// [`PARALLEL_SWEEP_BUILDINGS`] buildings, where starting the threads
     /// costs more than the work they share.
@@ -574,7 +670,7 @@ impl CoupledQp<'_> {
                         }
                     }
                     let a = (&a + a.transpose()) * 0.5;
-                    conv.pivot(a, &self.sens[b].w, &rows.rows)
+                    conv.pivot(a, || self.correction(b), &rows.rows)
                 })
         };
         if let Some((p, _)) = self.elimination.up[b] {

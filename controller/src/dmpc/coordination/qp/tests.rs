@@ -46,6 +46,7 @@ fn the_step_is_the_exact_qps_once_its_barriers_make_the_pivot_convex() {
         steps: 1,
         threads: 1,
         carrier: &InProcess::new(),
+        eliminate_balances: false,
     };
     let step = qp.solve().expect("a convex pivot");
     assert!((step.du[0][1] - 1.0).abs() < 1e-6, "{}", step.du[0]);
@@ -123,6 +124,7 @@ fn sweep_solves_the_coupled_qp_of_a_line(n: usize) {
             steps: 1,
             threads,
             carrier: &InProcess::new(),
+            eliminate_balances: false,
         };
         qp.solve().expect("a convex pivot")
     };
@@ -216,6 +218,7 @@ fn a_wide_center_s_structured_pivot_gives_the_dense_one_s_step() {
             steps: 1,
             threads: 1,
             carrier: &InProcess::new(),
+            eliminate_balances: false,
         };
         qp.solve().expect("a convex pivot")
     };
