@@ -132,26 +132,39 @@ pub(crate) fn solve_matrix(chol: &Cholesky<f64, Dyn>, b: &DMatrix<f64>) -> DMatr
         for i in (0..n).rev() {
             let terms = n - 1 - i;
             let grouped = terms - terms % 8;
-            partial.fill(0.0);
-            for k in 0..grouped {
-                let r = k % 8;
-                let row = &x[(i + 1 + k) * m..(i + 2 + k) * m];
-                update_by(&mut partial[r * m..(r + 1) * m], l[i * n + i + 1 + k], row);
-            }
-            sum.fill(0.0);
-            for r in 0..4 {
-                let low = &partial[r * m..(r + 1) * m];
-                let high = &partial[(r + 4) * m..(r + 5) * m];
-                for ((s, a), b) in sum.iter_mut().zip(low).zip(high) {
-                    *s += a + b;
+            let (head, below) = x.split_at_mut((i + 1) * m);
+            let row = |k: usize| &below[k * m..(k + 1) * m];
+            let coef = |k: usize| l[i * n + i + 1 + k];
+            if grouped == 0 {
+                // Every partial sum is zero: 0 + (0 + 0) four times.
+                sum.fill(0.0);
+            } else {
+                // Each partial sum from 0 + its first term, then its others.
+                for (r, p) in partial.chunks_exact_mut(m).enumerate() {
+                    let c = coef(r);
+                    for (p, v) in p.iter_mut().zip(row(r)) {
+                        *p = 0.0 + c * v;
+                    }
+                }
+                for k in 8..grouped {
+                    let r = k % 8;
+                    update_by(&mut partial[r * m..(r + 1) * m], coef(k), row(k));
+                }
+                let p = |r: usize, c: usize| partial[r * m + c];
+                for (c, s) in sum.iter_mut().enumerate() {
+                    let mut v = 0.0;
+                    v += p(0, c) + p(4, c);
+                    v += p(1, c) + p(5, c);
+                    v += p(2, c) + p(6, c);
+                    v += p(3, c) + p(7, c);
+                    *s = v;
                 }
             }
             for k in grouped..terms {
-                let row = &x[(i + 1 + k) * m..(i + 2 + k) * m];
-                update_by(&mut sum, l[i * n + i + 1 + k], row);
+                update_by(&mut sum, coef(k), row(k));
             }
             let diag = l[i * n + i];
-            for (v, s) in x[i * m..(i + 1) * m].iter_mut().zip(&sum) {
+            for (v, s) in head[i * m..].iter_mut().zip(&sum) {
                 *v = (*v - s) / diag;
             }
         }
@@ -230,7 +243,9 @@ mod tests {
                         ((i * 29 + j * 11) as f64 * 0.37).sin() * 10f64.powi((i % 7) as i32 - 3)
                     }
                 });
-                assert_eq!(solve_matrix(&chol, &b), chol.solve(&b), "n = {n}, m = {m}");
+                let (got, want) = (solve_matrix(&chol, &b), chol.solve(&b));
+                let bits = |x: &DMatrix<f64>| x.iter().map(|v| v.to_bits()).collect::<Vec<_>>();
+                assert_eq!(bits(&got), bits(&want), "n = {n}, m = {m}");
             }
         }
         let empty = spd(4).cholesky().expect("positive definite");

@@ -35,10 +35,13 @@ impl Reduction {
             return None;
         }
         // E with zero rows below it to at least a square: its SVD's Vᵀ is
-        // then complete (n × n).
+        // then complete (n × n). With U as well: nalgebra's SVD without U
+        // gave other bits on the sweeps' threads than on the main thread
+        // (the street of 100's results.csv differed between one thread and
+        // two); with U it gives the main thread's on any.
         let mut padded = DMatrix::zeros(rows.max(n), n);
         padded.rows_mut(0, rows).copy_from(&s.equalities);
-        let svd = padded.try_svd(false, true, f64::EPSILON, 0)?;
+        let svd = padded.try_svd(true, true, f64::EPSILON, 0)?;
         let v_t = svd.v_t?;
         let largest = svd.singular_values.max();
         let free: Vec<usize> = (0..n)
