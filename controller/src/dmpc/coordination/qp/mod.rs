@@ -226,6 +226,17 @@ fn inequalities(s: &Sensitivity) -> (DMatrix<f64>, DVector<f64>) {
     (g, h)
 }
 
+/// Threads for the branches of a sweep over `buildings`: one below
+/// [`PARALLEL_SWEEP_BUILDINGS`], where starting the threads costs more than
+/// the work they share, else `threads`.
+fn sweep_threads(buildings: usize, threads: usize) -> usize {
+    if buildings < PARALLEL_SWEEP_BUILDINGS {
+        1
+    } else {
+        threads
+    }
+}
+
 impl CoupledQp<'_> {
     /// Solves the QP; None if a building's pivot cannot be made convex.
     /// With `eliminate_balances`, a building at the end of a branch (no
@@ -234,26 +245,24 @@ impl CoupledQp<'_> {
     /// has its edge's rows only.
     pub fn solve(&self) -> Option<QpSolution> {
         let n = self.sens.len();
-        let hosts = |b: usize| self.carrier.hosts(b);
-        let threads = if n < PARALLEL_SWEEP_BUILDINGS {
-            1
+        let reductions: Vec<Option<Reduction>> = if self.eliminate_balances {
+            let hosts = |b: usize| self.carrier.hosts(b);
+            let threads = sweep_threads(n, self.threads);
+            self.elimination
+                .sweep(Toward::Center, threads, hosts, |b| {
+                    let s = &self.sens[b];
+                    let leaf =
+                        self.elimination.down[b].is_empty() && self.elimination.up[b].is_some();
+                    (leaf && s.structure.is_none())
+                        .then(|| Reduction::of(s))
+                        .flatten()
+                })
+                .into_iter()
+                .map(Option::flatten)
+                .collect()
         } else {
-            self.threads
+            (0..n).map(|_| None).collect()
         };
-        let reductions: Vec<Option<Reduction>> = self
-            .elimination
-            .sweep(Toward::Center, threads, hosts, |b| {
-                let s = &self.sens[b];
-                let leaf = self.eliminate_balances
-                    && self.elimination.down[b].is_empty()
-                    && self.elimination.up[b].is_some();
-                (leaf && s.structure.is_none())
-                    .then(|| Reduction::of(s))
-                    .flatten()
-            })
-            .into_iter()
-            .map(Option::flatten)
-            .collect();
         let qp = Qp {
             topology: self.topology,
             elimination: self.elimination,
@@ -548,15 +557,9 @@ impl Qp<'_> {
         }
     }
 
-    /// Threads for the branches of a sweep: one below
-    /// [`PARALLEL_SWEEP_BUILDINGS`] buildings, where starting the threads
-    /// costs more than the work they share.
+    /// Threads for the branches of a sweep ([`sweep_threads`]).
     fn sweep_threads(&self) -> usize {
-        if self.sens.len() < PARALLEL_SWEEP_BUILDINGS {
-            1
-        } else {
-            self.threads
-        }
+        sweep_threads(self.sens.len(), self.threads)
     }
 
     /// Building b's coefficients in the coupling rows of edge e, with

@@ -18,7 +18,8 @@ const RANK_TOLERANCE: f64 = 1e-10;
 /// reduced: its pivot has no neighbour's update, and its barrier terms
 /// (a bound's row becomes dense in v) stay as cheap as before; on a
 /// junction the neighbours' updates, dense in v, would cost more than
-/// the rows save.
+/// the rows save (by a count of the products' multiplications, not
+/// measured).
 pub(super) struct Reduction {
     z: DMatrix<f64>,
     sens: Sensitivity,
@@ -52,7 +53,7 @@ impl Reduction {
         }
         let z = v_t.select_rows(&free).transpose();
         let zt = z.transpose();
-        let w = &zt * &s.w * &z;
+        let w = congruence(&z, &s.w);
         let sens = Sensitivity {
             w: (&w + w.transpose()) * 0.5,
             g: &zt * &s.g,
@@ -80,13 +81,18 @@ impl Reduction {
 
     /// A matrix on every input, `m`, on the free inputs: Zᵀ m Z.
     pub(super) fn on_free_inputs(&self, m: &DMatrix<f64>) -> DMatrix<f64> {
-        self.z.transpose() * m * &self.z
+        congruence(&self.z, m)
     }
 
     /// The step of every input, Z v, from the free inputs' step v.
     pub(super) fn inputs(&self, v: &DVector<f64>) -> DVector<f64> {
         &self.z * v
     }
+}
+
+/// Zᵀ m Z.
+fn congruence(z: &DMatrix<f64>, m: &DMatrix<f64>) -> DMatrix<f64> {
+    z.transpose() * m * z
 }
 
 #[cfg(test)]
